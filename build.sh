@@ -12,7 +12,7 @@ VENV="$ROOT/.venv"
 PY="$VENV/bin/python"
 CC=${CC:-cc}
 CFLAGS=${CFLAGS:-"-std=c99 -O2 -Wall -Wextra -pedantic"}
-CORE_SRC="fmu_src/biped7_model.c fmu_src/biped7_dynamics.c fmu_src/biped7_linalg.c fmu_src/biped7_sim.c"
+CORE_SRC="fmu_src/core/biped7_model.c fmu_src/core/biped7_dynamics.c fmu_src/core/biped7_linalg.c fmu_src/core/biped7_sim.c"
 
 venv() {
     if [ ! -x "$PY" ]; then

@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from biped7.core import Core  # noqa: E402
 
-CORE_SRC = [ROOT / "fmu_src" / f"biped7_{m}.c" for m in ("model", "dynamics", "linalg", "sim")]
+CORE_SRC = [ROOT / "fmu_src" / "core" / f"biped7_{m}.c" for m in ("model", "dynamics", "linalg", "sim")]
 CFLAGS = ["-std=c99", *OPT]
 MASS_TOL = 1e-12     # |T^T M T - D|, kg m^2: the peer must hold the same robot
 ACC_TOL = 1e-9       # relative difference of X'' in flight (and Pinocchio's exact flat foot)
@@ -63,10 +63,10 @@ def core_objects():
     """The core compiled once as objects, with the flags of bench_core (and of build.sh)."""
     BUILD.mkdir(parents=True, exist_ok=True)
     objs = []
-    headers = list((ROOT / "fmu_src").glob("*.h"))
+    headers = list((ROOT / "fmu_src" / "core").glob("*.h"))
     for src in CORE_SRC:
         obj = BUILD / (src.stem + ".o")
-        _build(obj, [src, *headers], ["cc", *CFLAGS, "-I", ROOT / "fmu_src", "-c", src, "-o", obj])
+        _build(obj, [src, *headers], ["cc", *CFLAGS, "-I", ROOT / "fmu_src" / "core", "-c", src, "-o", obj])
         objs.append(obj)
     return objs
 
@@ -76,7 +76,7 @@ def c_level(n):
     exe = BUILD / "bench_core"
     src = ROOT / "benchmarks" / "bench_core.c"
     objs = core_objects()
-    _build(exe, [src, *objs], ["cc", *CFLAGS, "-I", ROOT / "fmu_src", "-o", exe, src, *objs, "-lm"])
+    _build(exe, [src, *objs], ["cc", *CFLAGS, "-I", ROOT / "fmu_src" / "core", "-o", exe, src, *objs, "-lm"])
     out = subprocess.run([str(exe), str(n)], capture_output=True, text=True, check=True).stdout
     print(f"C level, core alone ({' '.join(OPT)}, ns per evaluation, default state, best of 5):")
     for line in out.splitlines():
@@ -222,7 +222,7 @@ def mujoco_peer(n, core, state):
     src = ROOT / "benchmarks" / "bench_mujoco.c"
     objs = core_objects()
     _build(exe, [src, ROOT / "benchmarks" / "bench_util.h", lib, *objs],
-           ["cc", *CFLAGS, "-I", ROOT / "fmu_src", "-I", ROOT / "benchmarks", "-I", inc, "-o", exe,
+           ["cc", *CFLAGS, "-I", ROOT / "fmu_src" / "core", "-I", ROOT / "benchmarks", "-I", inc, "-o", exe,
             src, *objs, lib, f"-Wl,-rpath,{lib.parent}", "-lm"])
     T = mj_T()
     xml = mjcf_ck(core.params)
@@ -277,7 +277,7 @@ def pinocchio_peer(n, core, state):
     # same KKT route as the Python level's, so its warning is silenced; -isystem: gcc 12 false
     # positives (-Wstringop-overread) inside Eigen/Pinocchio at -march=native are not ours to fix
     _build(exe, [src, ROOT / "benchmarks" / "bench_util.h", inc / "pinocchio" / "config.hpp", *objs],
-           ["c++", "-std=c++17", *OPT, *PIN_DEFS, "-Wno-deprecated-declarations", "-I", ROOT / "fmu_src",
+           ["c++", "-std=c++17", *OPT, *PIN_DEFS, "-Wno-deprecated-declarations", "-I", ROOT / "fmu_src" / "core",
             "-I", ROOT / "benchmarks", "-isystem", inc, "-isystem", inc / "eigen3", "-o", exe, src, *objs],
            note="  (compiling bench_pinocchio.cpp, header-only Pinocchio: about 2 minutes)")
     T = PinBiped("CK", core.params).T

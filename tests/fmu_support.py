@@ -29,7 +29,7 @@ GAMMA = [f"Gamma{i}" for i in range(1, 7)]
 
 
 def _newest_source() -> float:
-    files = [p for p in FMU_SRC.iterdir() if p.suffix in (".c", ".h", ".py", ".md")]
+    files = [p for p in FMU_SRC.rglob("*") if p.suffix in (".c", ".h", ".py", ".md")]
     return max(p.stat().st_mtime for p in files)
 
 
@@ -44,7 +44,7 @@ def fmu_path() -> Path:
 @functools.lru_cache(maxsize=None)
 def core_lib() -> Path:
     """build/libbiped7.so (the ctypes binding's library), built if older than the core."""
-    core = [FMU_SRC / n for n in ("biped7.h", "biped7_internal.h", "biped7_model.c", "biped7_dynamics.c",
+    core = [FMU_SRC / "core" / n for n in ("biped7.h", "biped7_internal.h", "biped7_model.c", "biped7_dynamics.c",
                                   "biped7_linalg.c", "biped7_sim.c")]
     if not CORE_LIB.exists() or CORE_LIB.stat().st_mtime < max(p.stat().st_mtime for p in core):
         subprocess.run([str(ROOT / "build.sh"), "core"], check=True, cwd=ROOT)

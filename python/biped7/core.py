@@ -1,4 +1,4 @@
-"""ctypes binding of the C physics core (``fmu_src/biped7.h``), the same code the FMU runs.
+"""ctypes binding of the C physics core (``fmu_src/core/biped7.h``), the same code the FMU runs.
 
 The harness takes its physics from the FMU; this binding serves what FMI has no word for
 (inverse dynamics, the paper's matrices) and the core's own tests. Arrays are numpy float64,
