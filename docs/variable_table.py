@@ -5,6 +5,7 @@ the C variable table fmu_src/biped7_fmu_vars.h), so the three cannot disagree.
     .venv/bin/python docs/variable_table.py --check   # exit 1 if README.md is out of date
 """
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -21,6 +22,11 @@ def _start(v):
         for item in v.declaredType.items:
             if str(item.value) == str(v.start):
                 return f"{item.name} ({v.start})"
+    if v.type == "Integer" and v.description:
+        # a named Integer (knee, contact_*): its description lists "name (value)"
+        m = re.search(r"(\w+) \(%s\)" % re.escape(str(v.start)), v.description)
+        if m:
+            return f"{m.group(1)} ({v.start})"
     return str(v.start)
 
 

@@ -46,13 +46,14 @@ enum {
 #define B7T_REAL FMU_REAL, -1
 #define B7T_INTEGER FMU_INTEGER, -1
 #define B7T_BOOLEAN FMU_BOOLEAN, -1
-#define B7T_KneeType FMU_ENUMERATION, B7E_KneeType
-#define B7T_ContactKind FMU_ENUMERATION, B7E_ContactKind
+/* named Integers: Integer in the XML, their values checked against the list B7_ITEM gives */
+#define B7T_KneeType FMU_INTEGER, B7E_KneeType
+#define B7T_ContactKind FMU_INTEGER, B7E_ContactKind
 #define B7B_REAL FMU_REAL
 #define B7B_INTEGER FMU_INTEGER
 #define B7B_BOOLEAN FMU_BOOLEAN
-#define B7B_KneeType FMU_ENUMERATION
-#define B7B_ContactKind FMU_ENUMERATION
+#define B7B_KneeType FMU_INTEGER
+#define B7B_ContactKind FMU_INTEGER
 #define B7SIZE_REAL sizeof(double)
 #define B7SIZE_INTEGER sizeof(int)
 #define B7SIZE_BOOLEAN sizeof(int)

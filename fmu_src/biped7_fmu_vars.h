@@ -8,7 +8,10 @@
  *
  * B7_VAR(name, vr, type, causality, variability, initial, unit, start, min, max, deps, storage,
  *        description)
- *   type         REAL, INTEGER, BOOLEAN or the name of an enumeration type below
+ *   type         REAL, INTEGER, BOOLEAN or the name of a value list below (B7_ENUM): an Integer
+ *                whose values have names (the setters accept only listed values and name them in
+ *                their messages). They are Integer, not Enumeration, in modelDescription.xml:
+ *                co-simulation engines in use (libcosim, Ecos) ignore FMI 2.0 Enumerations.
  *   causality    PARAMETER, INPUT, OUTPUT, INDEPENDENT
  *   variability  FIXED, TUNABLE (parameters), CONTINUOUS, DISCRETE
  *   initial      EXACT, CALCULATED, NONE (time)
@@ -43,7 +46,7 @@
 #define B7_VAR(name, vr, type, causality, variability, initial, unit, start, min, max, deps, storage, description)
 #endif
 
-/* ---- enumeration types ------------------------------------------------------------------ */
+/* ---- named Integer values ---------------------------------------------------------------- */
 B7_ENUM(KneeType, "knee design")
 B7_ITEM(KneeType, CK, 1, "conventional knee: a revolute joint")
 B7_ITEM(KneeType, RK, 2, "rolling knee: thigh and shin roll on arcs of radii r2, r1, the motor drives a bar")
@@ -74,11 +77,11 @@ B7_VAR(time, 0, REAL, INDEPENDENT, CONTINUOUS, NONE, "s", NOSTART, NOMIN, NOMAX,
        "simulation time")
 
 /* ---- parameters ------------------------------------------------------------------------- */
-B7_VAR(knee, 1, KneeType, PARAMETER, FIXED, EXACT, NOUNIT, B7_RK, NOMIN, NOMAX, MODEL, knee,
+B7_VAR(knee, 1, KneeType, PARAMETER, FIXED, EXACT, NOUNIT, B7_RK, 1, 2, MODEL, knee,
        "knee design: CK (1) revolute knees, RK (2) rolling knees")
-B7_VAR(contact_left, 2, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT, NOMIN, NOMAX, MODEL, contact[0],
+B7_VAR(contact_left, 2, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT, 0, 3, MODEL, contact[0],
        "active contact of the left foot: none (0), flat (1), heel (2), toe (3); a change after initialisation is a mode switch at that communication point")
-B7_VAR(contact_right, 3, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT, NOMIN, NOMAX, MODEL, contact[1],
+B7_VAR(contact_right, 3, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT, 0, 3, MODEL, contact[1],
        "active contact of the right foot: none (0), flat (1), heel (2), toe (3); a change after initialisation is a mode switch at that communication point")
 
 B7_VAR(m0, 10, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m0, 0, NOMAX, MODEL, p.m0, "foot mass")

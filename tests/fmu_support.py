@@ -189,10 +189,9 @@ def consistent_start(c, left, right, foot_angle=0.3):
 
 # ---- INTERFACE.md -------------------------------------------------------------------------
 def interface_md() -> Path | None:
-    for p in (Path("/work/shared/INTERFACE.md"), ROOT.parent / "shared" / "INTERFACE.md"):
-        if p.is_file():
-            return p
-    return None
+    """../shared/INTERFACE.md beside the repository (where the checkout and CI lay it)."""
+    p = ROOT.parent / "shared" / "INTERFACE.md"
+    return p if p.is_file() else None
 
 
 def _expand(tokens):

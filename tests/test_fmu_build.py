@@ -65,14 +65,19 @@ def test_interface_names_present(md):
         v = by_name[n]
         assert v.causality == "output" and v.initial == "calculated", n
         assert v.type == ("Boolean" if n.startswith("contact_ok") else "Real"), n
-    # enumerations and their items
-    assert by_name["knee"].declaredType.name == "KneeType" and by_name["knee"].variability == "fixed"
-    items = {i.name: int(i.value) for i in by_name["knee"].declaredType.items}
-    assert items == {"CK": 1, "RK": 2} and int(by_name["knee"].start) == 2
+    # the mode parameters are Integer with bounds (libcosim and Ecos ignore Enumerations); the
+    # item names stay in the descriptions
+    v = by_name["knee"]
+    assert (v.type, v.declaredType, v.variability, int(v.min), int(v.max), int(v.start)) == \
+        ("Integer", None, "fixed", 1, 2, 2)
+    assert "CK (1)" in v.description and "RK (2)" in v.description
     for n in ("contact_left", "contact_right"):
         v = by_name[n]
-        assert v.declaredType.name == "ContactKind" and v.variability == "tunable" and int(v.start) == 1
-        assert {i.name: int(i.value) for i in v.declaredType.items} == {"none": 0, "flat": 1, "heel": 2, "toe": 3}
+        assert (v.type, v.declaredType, v.variability, int(v.min), int(v.max), int(v.start)) == \
+            ("Integer", None, "tunable", 0, 3, 1)
+        for item in ("none (0)", "flat (1)", "heel (2)", "toe (3)"):
+            assert item in v.description, (n, item)
+    assert md.typeDefinitions == [] or all(t.type != "Enumeration" for t in md.typeDefinitions)
 
 
 def test_parameter_defaults_and_units(md):

@@ -71,7 +71,7 @@ def test_non_finite_parameter_or_start_value(name):
 def test_enumeration_out_of_range(name, value, kind):
     s = fresh()
     old = start_of(name)
-    expect_error(s, lambda: s.fmu.setInteger([s.vr[name]], [value]), f"{name} = {value}", kind, "not an item")
+    expect_error(s, lambda: s.fmu.setInteger([s.vr[name]], [value]), f"{name} = {value}", kind, "not one of the values")
     assert s.get(name) == old
     s.free()
 
@@ -266,8 +266,8 @@ def test_unknown_value_reference():
 
 def test_wrong_type():
     cases = [
-        (lambda s: s.fmu.setReal([s.vr["knee"]], [1.0]), ["knee", "Enumeration, not Real"]),
-        (lambda s: s.fmu.setReal([s.vr["contact_left"]], [0.0]), ["contact_left", "Enumeration, not Real"]),
+        (lambda s: s.fmu.setReal([s.vr["knee"]], [1.0]), ["knee", "Integer, not Real"]),
+        (lambda s: s.fmu.setReal([s.vr["contact_left"]], [0.0]), ["contact_left", "Integer, not Real"]),
         (lambda s: s.fmu.setInteger([s.vr["m0"]], [1]), ["m0", "Real, not Integer"]),
         (lambda s: s.fmu.setBoolean([s.vr["Gamma1"]], [True]), ["Gamma1", "Real, not Boolean"]),
         (lambda s: s.fmu.getBoolean([s.vr["q0"]]), ["q0", "Real, not Boolean"]),

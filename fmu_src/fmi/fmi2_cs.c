@@ -235,9 +235,9 @@ static fmi2Status check_value(fmu_instance *inst, const char *function, const fm
     const double old = v->type == FMU_REAL ? *real_at(inst, v) : (double)*int_at(inst, v);
     if (v->type == FMU_REAL && !isfinite(value))
         return error(inst, function, "%s = %s: not a finite number (value kept: %s)", v->name, shortest_num(value).s, shortest_num(old).s);
-    if (v->type == FMU_ENUMERATION && !enum_has(v, (int)value)) {
+    if (v->enum_type >= 0 && !enum_has(v, (int)value)) {
         enum_items(v, items, sizeof items);
-        return error(inst, function, "%s = %d: not an item of %s (%s); value kept: %d", v->name, (int)value,
+        return error(inst, function, "%s = %d: not one of the values of %s (%s); value kept: %d", v->name, (int)value,
                      fmu_model_tables()->enums[v->enum_type].name, items, (int)old);
     }
     if (value < v->min)

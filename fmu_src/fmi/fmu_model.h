@@ -40,7 +40,8 @@ typedef struct {
     const char *name;
     fmi2ValueReference vr;
     fmu_type type;                 /* Real: double; Integer, Boolean, Enumeration: int */
-    int enum_type;                 /* index into the model's enumeration types, -1 if none */
+    int enum_type;                 /* index into the model's value lists (fmu_enum_type), -1 if none:
+                                      an Enumeration's type, or the names of an Integer's values */
     fmu_causality causality;
     fmu_variability variability;
     fmu_initial initial;

@@ -92,7 +92,8 @@ static int check(const fmu_tables *t)
             for (j = 0; j < t->n_units; j++) if (strcmp(v->unit, t->units[j].name) == 0) break;
             if (j == t->n_units) { fprintf(stderr, "%s: unit %s not defined\n", v->name, v->unit); bad = 1; }
         }
-        if ((v->type == FMU_ENUMERATION) != (v->enum_type >= 0 && v->enum_type < t->n_enums)) {
+        if (v->type == FMU_ENUMERATION ? !(v->enum_type >= 0 && v->enum_type < t->n_enums)
+                                       : !(v->enum_type < t->n_enums && (v->enum_type < 0 || v->type == FMU_INTEGER))) {
             fprintf(stderr, "%s: enumeration type\n", v->name);
             bad = 1;
         }
@@ -179,8 +180,14 @@ int main(int argc, char **argv)
     }
     fputs("  </UnitDefinitions>\n", f);
 
-    fputs("  <TypeDefinitions>\n", f);
+    /* Enumeration types that an Enumeration variable uses (the value lists of named Integers are
+     * not types: their names stand in the variables' descriptions) */
+    for (i = 0, j = 0; i < t->n_vars; i++) j += t->vars[i].type == FMU_ENUMERATION;
+    if (j) fputs("  <TypeDefinitions>\n", f);
     for (i = 0; i < t->n_enums; i++) {
+        int used = 0, k;
+        for (k = 0; k < t->n_vars; k++) used |= t->vars[k].type == FMU_ENUMERATION && t->vars[k].enum_type == i;
+        if (!used) continue;
         fputs("    <SimpleType", f);
         attr(f, "name", t->enums[i].name);
         attr(f, "description", t->enums[i].description);
@@ -195,7 +202,7 @@ int main(int argc, char **argv)
         }
         fputs("      </Enumeration>\n    </SimpleType>\n", f);
     }
-    fputs("  </TypeDefinitions>\n", f);
+    if (j) fputs("  </TypeDefinitions>\n", f);
 
     fputs("  <LogCategories>\n", f);
     for (i = 0; i < t->n_log_categories; i++) {
