@@ -12,7 +12,7 @@ VENV="$ROOT/.venv"
 PY="$VENV/bin/python"
 CC=${CC:-cc}
 CFLAGS=${CFLAGS:-"-std=c99 -O2 -Wall -Wextra -pedantic"}
-CORE_SRC="fmu_src/core/biped7_model.c fmu_src/core/biped7_dynamics.c fmu_src/core/biped7_linalg.c fmu_src/core/biped7_sim.c"
+CORE_SRC=$(echo fmu_src/core/*.c)   # the physics core: every C file of fmu_src/core/
 
 venv() {
     if [ ! -x "$PY" ]; then

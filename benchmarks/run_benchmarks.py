@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from biped7.core import Core  # noqa: E402
 
-CORE_SRC = [ROOT / "fmu_src" / "core" / f"biped7_{m}.c" for m in ("model", "dynamics", "linalg", "sim")]
+CORE_SRC = sorted((ROOT / "fmu_src" / "core").glob("*.c"))
 CFLAGS = ["-std=c99", *OPT]
 MASS_TOL = 1e-12     # |T^T M T - D|, kg m^2: the peer must hold the same robot
 ACC_TOL = 1e-9       # relative difference of X'' in flight (and Pinocchio's exact flat foot)

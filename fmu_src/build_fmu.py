@@ -41,10 +41,10 @@ MODEL_IDENTIFIER = "Biped7"
 # fmu_src/ shows the layers: core/ is the physics (no FMI), fmi/ the generic FMI 2.0 wrapper (no
 # physics), and fmu_src/ itself the Biped7 model file that binds the two (variable table, config).
 # Paths below are relative to fmu_src/; the FMU's sources/ folder holds them flat.
-CORE_C = ["core/biped7_model.c", "core/biped7_dynamics.c", "core/biped7_linalg.c", "core/biped7_sim.c"]
+CORE_C = sorted("core/" + p.name for p in (HERE / "core").glob("*.c"))      # the physics core: all of core/
 WRAPPER_C = ["fmi/fmi2_cs.c", "biped7_fmu.c"]
-HEADERS = ["core/biped7.h", "core/biped7_internal.h", "core/num_format.h", "fmi/fmu_model.h", "fmu_config.h",
-           "biped7_fmu_vars.h"]
+HEADERS = sorted("core/" + p.name for p in (HERE / "core").glob("*.h")) + ["fmi/fmu_model.h", "fmu_config.h",
+                                                                          "biped7_fmu_vars.h"]
 INCLUDE_DIRS = ["", "core", "fmi"]
 GENERATOR_C = "fmi/gen_model_description.c"
 GUID_HEADER = "biped7_fmu_guid.h"

@@ -44,8 +44,7 @@ def fmu_path() -> Path:
 @functools.lru_cache(maxsize=None)
 def core_lib() -> Path:
     """build/libbiped7.so (the ctypes binding's library), built if older than the core."""
-    core = [FMU_SRC / "core" / n for n in ("biped7.h", "biped7_internal.h", "biped7_model.c", "biped7_dynamics.c",
-                                  "biped7_linalg.c", "biped7_sim.c")]
+    core = list((FMU_SRC / "core").glob("*.[ch]"))
     if not CORE_LIB.exists() or CORE_LIB.stat().st_mtime < max(p.stat().st_mtime for p in core):
         subprocess.run([str(ROOT / "build.sh"), "core"], check=True, cwd=ROOT)
     return CORE_LIB

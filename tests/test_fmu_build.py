@@ -178,8 +178,8 @@ def test_sources_compile_into_an_equivalent_binary(tmp_path):
     shutil.copytree(S.extracted(), d)
     src = d / "sources"
     files = S.model_description().buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert files == ["biped7_model.c", "biped7_dynamics.c", "biped7_linalg.c", "biped7_sim.c", "fmi2_cs.c",
-                     "biped7_fmu.c"]
+    core = [p.name for p in (S.FMU_SRC / "core").glob("*.c")]
+    assert "biped7_model.c" in core and sorted(files) == sorted(core + ["fmi2_cs.c", "biped7_fmu.c"])
     lib = d / "binaries" / "linux64" / "Biped7.so"
     lib.unlink()
     subprocess.run(["cc", "-std=c99", "-O2", "-shared", "-fPIC", "-I", str(src), "-o", str(lib)]
