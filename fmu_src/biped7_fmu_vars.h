@@ -30,7 +30,7 @@
  *
  * Value references are unique (a duplicate is a compile error: they are case labels of a
  * switch in biped7_fmu.c), grouped by hundreds: 0 time, 1-99 parameters and inputs,
- * 100-199 states, 200-299 computed outputs.
+ * 100-199 states, 200-299 computed outputs, 400-499 the points of the stick figure.
  */
 
 #ifndef B7_ENUM
@@ -57,6 +57,7 @@ B7_ITEM(ContactKind, heel, 2, "heel point held on the ground (a pin)")
 B7_ITEM(ContactKind, toe, 3, "toe point held on the ground (a pin)")
 
 /* ---- units (SI base-unit exponents kg, m, s, rad) --------------------------------------- */
+B7_UNIT("1", 0, 0, 0, 0)          /* dimensionless (mu, solver_tolerance) */
 B7_UNIT("s", 0, 0, 1, 0)
 B7_UNIT("kg", 1, 0, 0, 0)
 B7_UNIT("kg.m2", 1, 2, 0, 0)
@@ -105,10 +106,10 @@ B7_VAR(s3, 27, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s3, 0, NOMAX, MODEL, p.s3
 B7_VAR(r1, 28, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r1, 0, NOMAX, MODEL, p.r1, "RK rolling radius of the shin (ignored for CK)")
 B7_VAR(r2, 29, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r2, 0, NOMAX, MODEL, p.r2, "RK rolling radius of the thigh (ignored for CK)")
 B7_VAR(g, 30, REAL, PARAMETER, FIXED, EXACT, "m/s2", D.p.g, 0, NOMAX, MODEL, p.g, "gravity")
-B7_VAR(mu, 31, REAL, PARAMETER, FIXED, EXACT, NOUNIT, D.p.mu, 0, NOMAX, MODEL, p.mu,
+B7_VAR(mu, 31, REAL, PARAMETER, FIXED, EXACT, "1", D.p.mu, 0, NOMAX, MODEL, p.mu,
        "friction coefficient, used only by the contact validity outputs contact_ok_L, contact_ok_R")
 
-B7_VAR(solver_tolerance, 40, REAL, PARAMETER, TUNABLE, EXACT, NOUNIT, D.o.tolerance, 1e-14, 1e-2, NUMERICS, o.tolerance,
+B7_VAR(solver_tolerance, 40, REAL, PARAMETER, TUNABLE, EXACT, "1", D.o.tolerance, 1e-14, 1e-2, NUMERICS, o.tolerance,
        "local error tolerance of the DOPRI5 integrator (relative and absolute, on every coordinate and rate); fmi2SetupExperiment's tolerance, if defined, sets it too")
 B7_VAR(solver_max_step, 41, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.max_step, 0, 1, NUMERICS, o.max_step,
        "largest internal step of the integrator, in (0, 1] s")
@@ -193,7 +194,7 @@ B7_VAR(zToeR, 257, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NO
 B7_VAR(Ekin, 260, REAL, OUTPUT, CONTINUOUS, CALCULATED, "J", NOSTART, NOMIN, NOMAX, STATE, out.kin.Ekin, "kinetic energy X'^T D X' / 2")
 B7_VAR(Epot, 261, REAL, OUTPUT, CONTINUOUS, CALCULATED, "J", NOSTART, NOMIN, NOMAX, STATE, out.kin.Epot, "potential energy g M zCoM (zero at z = 0)")
 B7_VAR(constraint_error, 262, REAL, OUTPUT, CONTINUOUS, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, out.constraint_error,
-       "largest position-level violation of the active contacts (point coordinates in m, a flat foot's angle in rad)")
+       "largest position-level violation of the active contacts, in mixed units (so no unit is declared): m for a contact point's coordinates, rad for a flat foot's angle")
 
 B7_VAR(contact_ok_L, 270, BOOLEAN, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, INPUTS, out.contact_ok[0],
        "the left contact is physically possible now: normal force >= 0, friction within mu, centre of pressure on the sole (always true for none)")
@@ -211,6 +212,31 @@ B7_VAR(impulse_MyR, 285, REAL, OUTPUT, DISCRETE, CALCULATED, "N.m.s", NOSTART, N
 
 B7_VAR(solver_steps, 290, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, solver_steps, "accepted internal integrator steps since initialisation")
 B7_VAR(solver_rejected, 291, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, solver_rejected, "rejected internal integrator steps since initialisation")
+
+/* ---- points of the stick figure: what a drawing needs beyond the states, the sole corners and the
+ * whole-body CoM (the harness draws from the FMU alone) --------------------------------------- */
+B7_VAR(xKneeL, 400, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.knee[0][0], "left knee point, x: CK the joint, RK the contact point of the two rolling arcs")
+B7_VAR(zKneeL, 401, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.knee[0][1], "left knee point, z: CK the joint, RK the contact point of the two rolling arcs")
+B7_VAR(xKneeR, 402, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.knee[1][0], "right knee point, x: CK the joint, RK the contact point of the two rolling arcs")
+B7_VAR(zKneeR, 403, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.knee[1][1], "right knee point, z: CK the joint, RK the contact point of the two rolling arcs")
+B7_VAR(xAnkleL, 404, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.ankle[0][0], "left ankle joint, x")
+B7_VAR(zAnkleL, 405, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.ankle[0][1], "left ankle joint, z")
+B7_VAR(xAnkleR, 406, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.ankle[1][0], "right ankle joint, x")
+B7_VAR(zAnkleR, 407, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.ankle[1][1], "right ankle joint, z")
+B7_VAR(xCoMFootL, 408, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_foot[0][0], "centre of mass of the left foot, x")
+B7_VAR(zCoMFootL, 409, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_foot[0][1], "centre of mass of the left foot, z")
+B7_VAR(xCoMFootR, 410, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_foot[1][0], "centre of mass of the right foot, x")
+B7_VAR(zCoMFootR, 411, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_foot[1][1], "centre of mass of the right foot, z")
+B7_VAR(xCoMShinL, 412, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_shin[0][0], "centre of mass of the left shin, x")
+B7_VAR(zCoMShinL, 413, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_shin[0][1], "centre of mass of the left shin, z")
+B7_VAR(xCoMShinR, 414, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_shin[1][0], "centre of mass of the right shin, x")
+B7_VAR(zCoMShinR, 415, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_shin[1][1], "centre of mass of the right shin, z")
+B7_VAR(xCoMThighL, 416, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_thigh[0][0], "centre of mass of the left thigh, x")
+B7_VAR(zCoMThighL, 417, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_thigh[0][1], "centre of mass of the left thigh, z")
+B7_VAR(xCoMThighR, 418, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_thigh[1][0], "centre of mass of the right thigh, x")
+B7_VAR(zCoMThighR, 419, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_thigh[1][1], "centre of mass of the right thigh, z")
+B7_VAR(xCoMTrunk, 420, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_trunk[0], "centre of mass of the trunk, x (s3 above the hip along the trunk)")
+B7_VAR(zCoMTrunk, 421, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN, NOMAX, STATE, out.kin.com_trunk[1], "centre of mass of the trunk, z (s3 above the hip along the trunk)")
 
 #undef B7_ENUM
 #undef B7_ITEM

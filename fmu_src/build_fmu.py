@@ -12,7 +12,10 @@ Python standard library only, plus a C compiler. Steps:
    listed in <SourceFiles>;
 5. documentation/index.html: conventions and the variable table, rendered from the generated
    modelDescription.xml, plus README_FMU.md;
-6. a reproducible zip (sorted entries, fixed dates) written atomically to --out.
+6. a reproducible zip (sorted entries, fixed dates) written atomically to --out, with the mode the
+   user's umask gives a new file;
+7. with --core-lib-dir: the core alone as a shared library (libbiped7.so), the ctypes binding's
+   (pip install ./python builds both into the package this way).
 
 The FMI headers are fmpy's (fmpy/c-code, found with `import fmpy`) unless --fmi-headers is given.
 
@@ -29,7 +32,7 @@ import shlex
 import shutil
 import subprocess
 import sys
-import tempfile
+import secrets
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -37,6 +40,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 MODEL_IDENTIFIER = "Biped7"
+CORE_LIB_NAME = "libbiped7"     # --core-lib-dir: the core alone, for the ctypes binding (biped7.core)
 
 # fmu_src/ shows the layers: core/ is the physics (no FMI), fmi/ the generic FMI 2.0 wrapper (no
 # physics), and fmu_src/ itself the Biped7 model file that binds the two (variable table, config).
@@ -184,10 +188,25 @@ modelDescription.xml are generated from the variable table <code>biped7_fmu_vars
 
 
 # ---- packaging ---------------------------------------------------------------------------
+def _create_beside(out: Path) -> Path:
+    """A new empty file next to ``out`` (for an atomic replace), created with mode 0666 filtered by the
+    user's umask like any file the user writes (tempfile.mkstemp would make it 0600, and os.replace
+    keeps that mode: an FMU unreadable to the other users of a shared install)."""
+    for _ in range(100):
+        tmp = out.with_name(f"{out.name}.{secrets.token_hex(4)}.tmp")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return tmp
+    fail(f"cannot create a temporary file next to {out}")
+    raise AssertionError
+
+
 def write_zip(stage: Path, out: Path) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent)
-    os.close(fd)
+    tmp = _create_beside(out)
     try:
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
             for p in sorted(stage.rglob("*")):
@@ -210,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fmi-headers", help="directory with fmi2Functions.h etc. (default: fmpy's c-code)")
     ap.add_argument("--cflags", default=DEFAULT_CFLAGS, help=f"compiler flags (default: {DEFAULT_CFLAGS!r})")
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "fmu"), help="scratch directory")
+    ap.add_argument("--core-lib-dir", help="also build the physics core alone as the shared library of the "
+                    f"ctypes binding, {CORE_LIB_NAME}.so (.dylib, .dll), into this directory")
     args = ap.parse_args(argv)
 
     cc = shlex.split(args.cc)
@@ -273,6 +294,14 @@ def main(argv: list[str] | None = None) -> int:
         out = Path.cwd() / out
     write_zip(stage, out)
     print(f"== wrote {out}")
+
+    if args.core_lib_dir:
+        # the core alone (no FMI), every symbol visible: biped7.core's ctypes binding
+        core_lib = Path(args.core_lib_dir).resolve() / (CORE_LIB_NAME + ext)
+        core_lib.parent.mkdir(parents=True, exist_ok=True)
+        run(cc + cflags + pic + shared + ["-I" + str(HERE / "core"), "-o", str(core_lib)]
+            + [str(HERE / n) for n in CORE_C] + ["-lm"])
+        print(f"== wrote {core_lib}")
     return 0
 
 

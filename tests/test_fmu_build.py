@@ -87,7 +87,7 @@ def test_parameter_defaults_and_units(md):
                     lp=(0.06, "m"), Lp=(0.20, "m"), m1=(3.0, "kg"), I1=(0.05, "kg.m2"), l1=(0.40, "m"),
                     s1=(0.20, "m"), m2=(6.0, "kg"), I2=(0.10, "kg.m2"), l2=(0.40, "m"), s2=(0.18, "m"),
                     m3=(20.0, "kg"), I3=(0.8, "kg.m2"), s3=(0.30, "m"), r1=(0.04, "m"), r2=(0.04, "m"),
-                    g=(9.81, "m/s2"), mu=(0.8, None))
+                    g=(9.81, "m/s2"), mu=(0.8, "1"))
     for n, (value, unit) in expected.items():
         v = by_name[n]
         assert (float(v.start), v.unit, v.variability) == (value, unit, "fixed"), n

@@ -10,8 +10,8 @@ Public API (INTERFACE.md):
   (:class:`InvalidSetupError`, also a ``ValueError``, when it refused a parameter or start value).
 
 The physics comes from the FMU (``dist/Biped7.fmu``, or ``$BIPED7_FMU``) through fmpy; the C core's
-ctypes binding :mod:`biped7.core` supplies what FMI cannot express (contact Jacobians, kinematics
-for drawing, inverse dynamics). Units: SI (rad, m, s, kg, N, N.m).
+ctypes binding :mod:`biped7.core` supplies what FMI cannot express (contact Jacobians, inverse
+dynamics); drawing (:mod:`biped7.plotting`) needs only the FMU's outputs. Units: SI (rad, m, s, kg, N, N.m).
 """
 from .errors import InvalidSetupError, SimulationError
 from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES

@@ -1,9 +1,10 @@
-"""Pictures of simulation results: stick figures (from the C core's kinematics and the FMU's sole
-corners), GIF animations and standard time-series plots.
+"""Pictures of simulation results: stick figures drawn from the FMU's outputs alone, GIF animations
+and standard time-series plots.
 
-No geometry is derived here: hip = (xH, zH), knees and ankles come from
-:meth:`biped7.core.Core.kinematics` of the recorded state, the sole corners are the FMU outputs
-xHeelL, zHeelL, xToeL, ... of the result. Functions take a result of :func:`biped7.simulate`.
+No geometry is derived here and no second binary is needed: every point of the stick figure is an
+FMU output recorded in the result (hip xH, zH; knees xKneeL, zKneeL, ...; ankles xAnkleL, ...; sole
+corners xHeelL, xToeL, ...; trunk CoM xCoMTrunk, zCoMTrunk; whole-body CoM xCoM, zCoM). Functions take
+a result of :func:`biped7.simulate` (a structured array) or one row / output dict of it.
 """
 from __future__ import annotations
 
@@ -15,38 +16,42 @@ from .fmu import X_NAMES
 
 LEFT, RIGHT, TRUNK = "tab:blue", "tab:red", "0.2"
 
+#: the FMU outputs a drawing reads (besides xH, zH)
+FIGURE_OUTPUTS = tuple(f"{a}{p}{s}" for p in ("Knee", "Ankle", "Heel", "Toe") for s in "LR" for a in "xz") \
+    + ("xCoMTrunk", "zCoMTrunk", "xCoM", "zCoM")
 
-def _core(knee, params):
-    from .core import PARAM_NAMES, Core
-    return Core(knee, {k: v for k, v in (params or {}).items() if k in PARAM_NAMES})
+
+def _point(row, name):
+    try:
+        return np.array([float(row["x" + name]), float(row["z" + name])])
+    except (KeyError, ValueError) as e:
+        raise KeyError(f"biped7.plotting: the result has no output x{name}/z{name} (an FMU built before the "
+                       "kinematic outputs were added? rebuild it with ./build.sh fmu)") from e
 
 
-def figure_points(row, core):
-    """The stick figure of one result row (or output dict) as point arrays (m).
+def figure_points(row):
+    """The stick figure of one result row (or output dict) as point arrays (m), from its FMU outputs.
 
     Returns a dict: 'left', 'right': leg polylines hip-knee-ankle (3 x 2); 'foot_left', 'foot_right':
     ankle-heel-toe-ankle (4 x 2); 'trunk': hip and the point twice the trunk CoM distance above it
-    (2 x 2); 'com': the whole-body CoM (2,) (the FMU's xCoM, zCoM).
+    (2 x 2); 'com': the whole-body CoM (2,).
     """
-    X = np.array([float(row[n]) for n in X_NAMES])
-    k = core.kinematics(X)
-    hip = np.array([row["xH"], row["zH"]], dtype=float)
+    hip = np.array([float(row["xH"]), float(row["zH"])])
     out = {}
-    for f, side, s in ((0, "left", "L"), (1, "right", "R")):
-        out[side] = np.array([hip, k["knee"][f], k["ankle"][f]])
-        heel = (float(row["xHeel" + s]), float(row["zHeel" + s]))
-        toe = (float(row["xToe" + s]), float(row["zToe" + s]))
-        out["foot_" + side] = np.array([k["ankle"][f], heel, toe, k["ankle"][f]])
-    out["trunk"] = np.array([hip, hip + 2 * (k["com_trunk"] - hip)])
-    out["com"] = np.array([row["xCoM"], row["zCoM"]], dtype=float)
+    for side, s in (("left", "L"), ("right", "R")):
+        ankle = _point(row, "Ankle" + s)
+        out[side] = np.array([hip, _point(row, "Knee" + s), ankle])
+        out["foot_" + side] = np.array([ankle, _point(row, "Heel" + s), _point(row, "Toe" + s), ankle])
+    out["trunk"] = np.array([hip, hip + 2 * (_point(row, "CoMTrunk") - hip)])
+    out["com"] = _point(row, "CoM")
     return out
 
 
 class StickFigure:
     """Matplotlib artists of the robot on an axes; :meth:`update` moves them to another row."""
 
-    def __init__(self, ax, core, row=None, *, alpha=1.0, show_com=True, lw=3):
-        self.ax, self.core = ax, core
+    def __init__(self, ax, row=None, *, alpha=1.0, show_com=True, lw=3):
+        self.ax = ax
         self.lines = {
             "left": ax.plot([], [], "-o", color=LEFT, lw=lw, ms=4, alpha=alpha)[0],
             "right": ax.plot([], [], "-o", color=RIGHT, lw=lw, ms=4, alpha=alpha)[0],
@@ -59,7 +64,7 @@ class StickFigure:
             self.update(row)
 
     def update(self, row):
-        pts = figure_points(row, self.core)
+        pts = figure_points(row)
         for key, line in self.lines.items():
             line.set_data(pts[key][:, 0], pts[key][:, 1])
         if self.com is not None:
@@ -78,9 +83,9 @@ def _save(fig, path):
     return path
 
 
-def _robot_axes(ax, result, core, title):
+def _robot_axes(ax, result, title):
     """Equal-aspect x-z axes framing the whole run, with the ground line."""
-    xlim, zlim = _frame_limits(result, core)
+    xlim, zlim = _frame_limits(result)
     ax.set_xlim(*xlim)
     ax.set_ylim(*zlim)
     ax.set_aspect("equal")
@@ -91,10 +96,10 @@ def _robot_axes(ax, result, core, title):
         ax.set_title(title, fontsize=10)
 
 
-def _frame_limits(result, core, margin=0.15):
+def _frame_limits(result, margin=0.15):
     xs, zs = [], []
     for row in result[:: max(1, len(result) // 50)]:
-        pts = figure_points(row, core)
+        pts = figure_points(row)
         for v in pts.values():
             v = np.atleast_2d(v)
             xs.append(v[:, 0])
@@ -105,28 +110,28 @@ def _frame_limits(result, core, margin=0.15):
     return (cx - half, cx + half), (-0.05, max(zs.max(), 1.0) + 0.1)
 
 
-def draw_robot(ax, row, *, knee, params=None, alpha=1.0, ground=True):
-    """Draw the robot of one result row on ``ax`` (returns the :class:`StickFigure`)."""
-    fig = StickFigure(ax, _core(knee, params), row, alpha=alpha)
+def draw_robot(ax, row, *, knee=None, params=None, alpha=1.0, ground=True):
+    """Draw the robot of one result row on ``ax`` (returns the :class:`StickFigure`). ``knee`` and
+    ``params`` are not needed (the row's outputs carry the geometry); accepted for old callers."""
+    fig = StickFigure(ax, row, alpha=alpha)
     if ground:
         ax.axhline(0.0, color="0.5", lw=1)
     ax.set_aspect("equal")
     return fig
 
 
-def animate(result, path, *, knee, params=None, fps=25, speed=1.0, title=None, dpi=80):
+def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=None, dpi=80):
     """Write a GIF of the stick figure over the result (PillowWriter). ``speed`` > 1 plays faster
-    than real time. Returns the path."""
+    than real time. Returns the path. (``knee``, ``params``: not needed, as in :func:`draw_robot`.)"""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
-    core = _core(knee, params)
     t = result["time"]
     frames = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, speed / fps))
     frames = np.clip(frames, 0, len(t) - 1)
     fig, ax = plt.subplots(figsize=(5, 5))
-    _robot_axes(ax, result, core, title)
-    ghost = StickFigure(ax, core, result[0], alpha=0.2, show_com=False, lw=2)
-    stick = StickFigure(ax, core, result[0])
+    _robot_axes(ax, result, title)
+    ghost = StickFigure(ax, result[0], alpha=0.2, show_com=False, lw=2)
+    stick = StickFigure(ax, result[0])
     label = ax.text(0.97, 0.03, "", transform=ax.transAxes, ha="right", va="bottom")
 
     def update(i):
@@ -179,15 +184,15 @@ def plot_run(result, path, *, title="", foot="L", reference=None):
     return _save(fig, path)
 
 
-def snapshot(result, path, *, knee, params=None, times=None, title=""):
-    """A PNG of stick figures at a few times (default: 6 evenly spaced), overlaid with fading."""
+def snapshot(result, path, *, knee=None, params=None, times=None, title=""):
+    """A PNG of stick figures at a few times (default: 6 evenly spaced), overlaid with fading.
+    (``knee``, ``params``: not needed, as in :func:`draw_robot`.)"""
     import matplotlib.pyplot as plt
     t = result["time"]
     times = np.linspace(t[0], t[-1], 6) if times is None else np.asarray(times)
-    core = _core(knee, params)
     fig, ax = plt.subplots(figsize=(6, 5))
     for j, ti in enumerate(times):
         i = int(np.clip(np.searchsorted(t, ti), 0, len(t) - 1))
-        StickFigure(ax, core, result[i], alpha=0.25 + 0.75 * (j + 1) / len(times), show_com=True)
-    _robot_axes(ax, result, core, title)
+        StickFigure(ax, result[i], alpha=0.25 + 0.75 * (j + 1) / len(times), show_com=True)
+    _robot_axes(ax, result, title)
     return _save(fig, path)
