@@ -9,12 +9,13 @@ Public API (INTERFACE.md):
 - :class:`SimulationError` -- the FMU failed; carries the FMU's logged reason
   (:class:`InvalidSetupError`, also a ``ValueError``, when it refused a parameter or start value).
 
-The physics comes from the FMU (``dist/Biped7.fmu``, or ``$BIPED7_FMU``) through fmpy; the C core's
+The physics comes from the FMU (:func:`fmu_path`: installed with the package, or dist/Biped7.fmu of a
+checkout, or ``$BIPED7_FMU``) through fmpy; the C core's
 ctypes binding :mod:`biped7.core` supplies what FMI cannot express (contact Jacobians, inverse
 dynamics); drawing (:mod:`biped7.plotting`) needs only the FMU's outputs. Units: SI (rad, m, s, kg, N, N.m).
 """
 from .errors import InvalidSetupError, SimulationError
-from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES
+from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES, fmu_path
 from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
 from .simulation import outputs_at_start, simulate
@@ -22,5 +23,5 @@ from .simulation import outputs_at_start, simulate
 __all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "default_weights",
            "uncontrollable_modes", "outputs_at_start", "X_NAMES", "XD_NAMES", "XDD_NAMES", "STATE_NAMES",
-           "INPUT_NAMES", "KNEES", "CONTACT_KINDS"]
+           "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "fmu_path"]
 __version__ = "0.1.0"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes as C
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -92,10 +93,16 @@ _MIRRORS = (_Params, _Model, _Kinematics, _FD, _ID, _Contacts, _SimOptions, _Sim
 
 
 def library_path() -> Path:
-    """The core's shared library: $BIPED7_CORE_LIB, else build/libbiped7.so of this checkout."""
+    """The core's shared library: $BIPED7_CORE_LIB if set, else the one installed inside the package
+    (biped7/_bin/libbiped7.so, .dylib or .dll: ``pip install ./python`` builds it), else
+    build/libbiped7.so of this checkout (an editable install; ``./build.sh core``)."""
     env = os.environ.get("BIPED7_CORE_LIB")
     if env:
         return Path(env)
+    ext = ".dylib" if sys.platform == "darwin" else ".dll" if os.name == "nt" else ".so"
+    installed = Path(__file__).resolve().parent / "_bin" / ("libbiped7" + ext)
+    if installed.is_file():
+        return installed
     return Path(__file__).resolve().parents[2] / "build" / "libbiped7.so"
 
 

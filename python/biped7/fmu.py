@@ -44,15 +44,23 @@ _FALLBACK_ENUM = {"knee": {"CK": 1, "RK": 2},
 
 
 def default_fmu_path() -> Path:
-    """``$BIPED7_FMU`` if set, else ``dist/Biped7.fmu`` of this checkout (``python/biped7/../../dist``)."""
+    """``$BIPED7_FMU`` if set, else the FMU installed inside the package (``biped7/_bin/Biped7.fmu``:
+    ``pip install ./python`` builds it), else ``dist/Biped7.fmu`` of this checkout
+    (``python/biped7/../../dist``: an editable install; ``./build.sh fmu``)."""
     env = os.environ.get("BIPED7_FMU")
     if env:
         return Path(env).expanduser()
+    installed = Path(__file__).resolve().parent / "_bin" / "Biped7.fmu"
+    if installed.is_file():
+        return installed
     return Path(__file__).resolve().parents[2] / "dist" / "Biped7.fmu"
 
 
 def fmu_path(fmu=None) -> Path:
-    """The FMU file to use: ``fmu`` if given, else :func:`default_fmu_path`; it must exist."""
+    """The FMU file to use: ``fmu`` if given, else :func:`default_fmu_path`; it must exist.
+
+    ``biped7.fmu_path()`` says which FMU the harness runs (the installed one, ``$BIPED7_FMU`` or the
+    checkout's); pass it to another FMI tool to simulate the same model."""
     p = Path(fmu).expanduser() if fmu is not None else default_fmu_path()
     p = p.resolve()
     if not p.is_file():
