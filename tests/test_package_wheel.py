@@ -149,3 +149,14 @@ def test_build_without_fmu_src_fails_clearly(tmp_path):
     assert r.returncode != 0
     assert "fmu_src/" in r.stderr and str(tmp_path) in r.stderr, r.stderr[-2000:]
     assert not (tmp_path / "lib" / "biped7" / "_bin").exists()
+
+
+def test_environment_overrides_the_installed_files(installed, tmp_path):
+    """$BIPED7_FMU and $BIPED7_CORE_LIB still choose other files over the installed ones."""
+    py = installed["venv"] / "bin" / "python"
+    env = dict(_clean_env(), BIPED7_FMU=str(tmp_path / "other.fmu"), BIPED7_CORE_LIB=str(tmp_path / "other.so"))
+    r = subprocess.run([str(py), "-c", "import biped7.fmu as f, biped7.core as c; "
+                        "print(f.default_fmu_path()); print(c.library_path())"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == [str(tmp_path / "other.fmu"), str(tmp_path / "other.so")]
