@@ -16,6 +16,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 STEP = 1e-3
@@ -116,8 +117,10 @@ TOOLS = ("libcosim", "ecos")
 
 
 def _spawn(tool, case):
-    return subprocess.run([sys.executable, __file__, tool, case, str(S.fmu_path())], capture_output=True,
-                          text=True, timeout=300, cwd=Path(__file__).parent)
+    # TMPDIR: where the tool unpacks the FMU; an aborted libcosim cannot remove its folder, this does
+    with tempfile.TemporaryDirectory(prefix="biped7_crosstool_") as tmp:
+        return subprocess.run([sys.executable, __file__, tool, case, str(S.fmu_path())], capture_output=True,
+                              text=True, timeout=300, cwd=Path(__file__).parent, env=dict(os.environ, TMPDIR=tmp))
 
 
 def _result(tool, case):
