@@ -33,6 +33,11 @@ def compute(outdir):
     G, resid = biped7.equilibrium_torques({}, knee="RK", contact_left="flat", contact_right="flat")
     lin = biped7.linearize({}, G, knee="RK", contact_left="flat", contact_right="flat")
     ctl = biped7.lqr({}, knee="RK", contact_left="flat", contact_right="flat")
+    # the flagship example's calls: a balanced one-leg pose, LQR in single support, a push in closed loop
+    from biped7 import poses
+    mode = dict(knee="RK", contact_left="flat", contact_right="none")
+    ctl1 = biped7.lqr(poses.one_leg_stance("RK"), **mode)
+    res1 = biped7.simulate(0.2, start={**ctl1.start, "dq6": 0.5}, torques=ctl1, **mode)
     X = [0.05, 0.1, 0.2, -0.15, -0.1, 0.0, 0.05, 0.0, 0.85]
     D = core.Core("CK").dynamics_terms(X)[0]
     png = plotting.snapshot(res, os.path.join(outdir, "snap.png"), times=[0.0, 0.1])
@@ -40,7 +45,8 @@ def compute(outdir):
                       "core": str(core.library_path()), "sys_path": sys.path},
             "sim": {n: res[n].tolist() for n in ("time", "q6", "dq6", "xH", "FzL", "xKneeR", "zAnkleR")},
             "Gamma": list(map(float, G)), "A": np.asarray(lin.A).tolist(), "B": np.asarray(lin.B).tolist(),
-            "K": np.asarray(ctl.K).tolist(), "D": D.tolist(), "png": os.path.getsize(png)}
+            "K": np.asarray(ctl.K).tolist(), "D": D.tolist(), "png": os.path.getsize(png),
+            "K1": np.asarray(ctl1.K).tolist(), "loop": {n: res1[n].tolist() for n in ("q6", "Gamma1", "xCoPL")}}
 
 if __name__ == "__main__":
     print("RESULT " + json.dumps(compute(sys.argv[1])))
@@ -123,7 +129,8 @@ def test_installed_package_uses_its_own_files(installed):
 
 def test_installed_package_gives_the_checkouts_numbers(installed, tmp_path):
     """simulate (CK, right foot free, a push dq6 = 0.3), equilibrium_torques, linearize, lqr, the
-    core's D and a drawing: equal to the checkout's (same sources, same compiler) to round-off."""
+    flagship example's closed loop on one foot, the core's D and a drawing: equal to the checkout's
+    (same sources, same compiler) to round-off."""
     ns = {}
     exec(compile(SCRIPT, "job.py", "exec"), ns)
     ref = ns["compute"](str(tmp_path))
@@ -133,7 +140,10 @@ def test_installed_package_gives_the_checkouts_numbers(installed, tmp_path):
         a, b = np.array(got["sim"][n]), np.array(v)
         assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(b).max()), n
     assert np.abs(np.array(ref["sim"]["q6"])).max() > 1e-3              # the push moved the trunk
-    for k in ("Gamma", "A", "B", "K", "D"):
+    for n, v in ref["loop"].items():
+        a, b = np.array(got["loop"][n]), np.array(v)
+        assert a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max()), n
+    for k in ("Gamma", "A", "B", "K", "D", "K1"):
         a, b = np.array(got[k]), np.array(ref[k])
         assert a.shape == b.shape and np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max()), k
     assert got["png"] > 1000
