@@ -54,8 +54,9 @@ if __name__ == "__main__":
 
 
 def _clean_env():
+    # CFLAGS too: the checkout's FMU (./build.sh fmu) is built with build_fmu.py's default flags
     env = {k: v for k, v in os.environ.items()
-           if not k.startswith("BIPED7_") and k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+           if not k.startswith("BIPED7_") and k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "CFLAGS")}
     env["MPLBACKEND"] = "Agg"
     return env
 
