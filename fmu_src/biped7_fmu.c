@@ -96,7 +96,7 @@ static const fmu_unit units[] = {
 };
 
 static const char *const log_categories[] = {
-    "logEvents", "mode switches with their impulses, the projection of the initial state, non-unique contact forces",
+    "logEvents", "mode switches and contact events (contact_auto: one line per corner: time, foot, corner, what, impulse), the projection of the initial state",
     "logStatusWarning", "warnings (always logged)",
     "logStatusError", "errors (always logged)",
 };
@@ -194,7 +194,8 @@ int fmu_model_check_value(const fmu_instance *inst, const fmu_var *v, double val
     const size_t o0 = offsetof(fmu_model_data, o);
     if (v->offset >= o0 && v->offset < o0 + sizeof(b7_sim_options)) {
         b7_sim_options o = inst->data.o;
-        *(double *)((char *)&o + (v->offset - o0)) = value;
+        if (v->type == FMU_REAL) *(double *)((char *)&o + (v->offset - o0)) = value;
+        else *(int *)((char *)&o + (v->offset - o0)) = (int)value;
         if (b7_sim_options_check(&o, why, n) != B7_OK) return 0;
     }
     return 1;
@@ -230,6 +231,24 @@ static fmi2Status outputs_at(fmu_instance *inst, const b7_sim *s, int track, cha
     } else if (track && !d->out.fd.redundant) {
         d->redundant_reported = 0;
     }
+    if (track && d->o.contact_auto) {
+        int f;
+        for (f = 0; f < 2; f++) {
+            const double *F = d->out.fd.F + 3 * f;
+            const int slip = s->ct.kind[f] != B7_NONE && fabs(F[0]) > d->m.p.mu * F[1];
+            if (slip && !d->friction_reported[f]) {
+                fmu_log(inst, fmi2Warning, "logStatusWarning",
+                        "t = %s: the %s foot (%s) needs |Fx| = %.6g N > mu Fz = %.6g N: it would slide; the model has no "
+                        "sliding, the foot keeps sticking (contact_ok_%s = false until friction suffices again)",
+                        shortest_num(s->t).s, f ? "right" : "left", kind_name(s->ct.kind[f]), fabs(F[0]),
+                        d->m.p.mu * F[1], f ? "R" : "L");
+                d->friction_reported[f] = 1;
+                status = fmi2Warning;
+            } else if (!slip) {
+                d->friction_reported[f] = 0;
+            }
+        }
+    }
     d->solver_steps = s->n_steps > 2147483647L ? 2147483647 : (int)s->n_steps;
     d->solver_rejected = s->n_rejected > 2147483647L ? 2147483647 : (int)s->n_rejected;
     return status;
@@ -255,6 +274,11 @@ static fmi2Status update_outputs(fmu_instance *inst, char *why, size_t n)
             return fmi2Error;
         }
         memcpy(s.Gamma, d->sim.Gamma, sizeof s.Gamma);
+        if (d->o.contact_auto &&
+            b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, NULL, reason, sizeof reason) != B7_OK) {
+            snprintf(why, n, "outputs of the start values: contact_auto: %s", reason);
+            return fmi2Error;
+        }
         status = outputs_at(inst, &s, 0, why, n);
     } else {
         status = outputs_at(inst, &d->sim, 1, why, n);
@@ -289,6 +313,16 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
         return fail(inst, "fmi2ExitInitializationMode: the initial state in mode (left %s, right %s) is rejected: %s",
                     kind_name(d->contact[0]), kind_name(d->contact[1]), reason);
     memcpy(s.Gamma, d->sim.Gamma, sizeof s.Gamma);   /* b7_sim_init starts with zero torques */
+    if (d->o.contact_auto) {
+        /* the initial mode selection again, with the torques that will act */
+        st = b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, NULL, reason, sizeof reason);
+        if (st != B7_OK)
+            return fail(inst, "fmi2ExitInitializationMode: contact_auto: no initial contact mode: %s", reason);
+        if (s.ct.kind[0] != (b7_contact)d->contact[0] || s.ct.kind[1] != (b7_contact)d->contact[1])
+            fmu_log(inst, fmi2OK, "logEvents", "t = %s: contact_auto: initial mode (left %s, right %s) from the given (left %s, right %s)",
+                    shortest_num(s.t).s, kind_name(s.ct.kind[0]), kind_name(s.ct.kind[1]), kind_name(d->contact[0]),
+                    kind_name(d->contact[1]));
+    }
     for (i = 0; i < B7_NX; i++) {
         if (fabs(s.X[i] - X0[i]) > dx) { dx = fabs(s.X[i] - X0[i]); ix = i; }
         if (fabs(s.Xd[i] - Xd0[i]) > dv) { dv = fabs(s.Xd[i] - Xd0[i]); iv = i; }
@@ -314,6 +348,10 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
                 dx, dv);
     d->sim = s;
     d->initialized = 1;
+    d->event_count = 0;
+    d->contact_initial[0] = d->contact[0];
+    d->contact_initial[1] = d->contact[1];
+    d->friction_reported[0] = d->friction_reported[1] = 0;
     memset(d->impulse, 0, sizeof d->impulse);
     d->redundant_reported = 0;
     d->outputs_stale = 1;
@@ -339,6 +377,18 @@ fmi2Status fmu_model_values_changed(fmu_instance *inst)
     fmi2Status status;
     d->outputs_stale = 1;
     if (inst->state != FMU_ST_STEP_COMPLETE || !d->initialized) return fmi2OK;
+    if (d->o.contact_auto) {
+        if (d->contact[0] == d->contact_initial[0] && d->contact[1] == d->contact_initial[1]) return fmi2OK;
+        {
+            const int want[2] = {d->contact[0], d->contact[1]};
+            d->contact[0] = d->contact_initial[0];
+            d->contact[1] = d->contact_initial[1];
+            return fail(inst, "contact_left = %s, contact_right = %s at t = %s rejected: contact_auto is on, the FMU decides "
+                        "the contacts itself (contact_left/contact_right are only the initial modes; the current ones are "
+                        "mode_left = %s, mode_right = %s)", kind_name(want[0]), kind_name(want[1]), shortest_num(before.t).s,
+                        kind_name(old[0]), kind_name(old[1]));
+        }
+    }
     if (d->contact[0] == old[0] && d->contact[1] == old[1]) return fmi2OK;
     st = b7_sim_set_contacts(&d->m, &d->sim, &d->o, (b7_contact)d->contact[0], (b7_contact)d->contact[1], imp,
                              reason, sizeof reason);
@@ -372,6 +422,43 @@ fmi2Status fmu_model_values_changed(fmu_instance *inst)
 }
 
 /* ---- stepping --------------------------------------------------------------------------- */
+/* One logEvents line per corner that changed (time, foot, corner, what, impulse); an ill-posed
+ * case resolved by the policy of biped7_contact.c is a warning naming time, foot and corner. */
+static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
+{
+    static const char *const foot[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
+    fmi2Status status = fmi2OK;
+    int i, c;
+    for (i = 0; i < log->n; i++) {
+        const b7_event *e = &log->ev[i];
+        for (c = 0; c < B7_NCORNERS; c++) {
+            const int f = c / 2;
+            const char *what;
+            if (e->what[c] == B7_EV_NONE) continue;
+            what = (e->before[f] != B7_NONE && e->after[f] != B7_NONE) ? "roll-over"
+                   : e->what[c] == B7_EV_TOUCHDOWN ? "touchdown" : "lift-off";
+            fmu_log(inst, fmi2OK, "logEvents",
+                    "event: t = %s s, foot = %s, corner = %s, what = %s, impulse = %.9g N.s, mode %s -> %s "
+                    "(left %s -> %s, right %s -> %s), kinetic energy %.9g J -> %.9g J",
+                    shortest_num(e->t).s, foot[f], corner[c % 2], what, e->impulse_n[c], kind_name(e->before[f]),
+                    kind_name(e->after[f]), kind_name(e->before[0]), kind_name(e->after[0]), kind_name(e->before[1]),
+                    kind_name(e->after[1]), e->Ekin_before, e->Ekin_after);
+        }
+        if (e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) {
+            const int pc = e->policy_corner >= 0 ? e->policy_corner : 0;
+            fmu_log(inst, fmi2Warning, "logStatusWarning", "t = %s: contact_auto, %s %s: %s (mode now left %s, right %s)",
+                    shortest_num(e->t).s, foot[pc / 2], corner[pc % 2], b7_policy_text(e->policy),
+                    kind_name(e->after[0]), kind_name(e->after[1]));
+            status = fmi2Warning;
+        } else if (e->policy) {
+            fmu_log(inst, fmi2OK, "logEvents", "t = %s: contact_auto: %s", shortest_num(e->t).s, b7_policy_text(e->policy));
+        }
+    }
+    if (log->n_lost)
+        fmu_log(inst, fmi2OK, "logEvents", "%d more events in this step not logged", log->n_lost);
+    return status;
+}
+
 fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
 {
     fmu_model_data *d = &inst->data;
@@ -379,7 +466,10 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
     char reason[B7_REASON_LEN], why[2 * B7_REASON_LEN];
     fmi2Status status;
     int i;
-    b7_status st = b7_sim_step(&d->m, &d->sim, &d->o, h, reason, sizeof reason);
+    b7_event_log log;
+    const double imp_before[B7_MAXROWS] = {before.impulse[0], before.impulse[1], before.impulse[2],
+                                           before.impulse[3], before.impulse[4], before.impulse[5]};
+    b7_status st = b7_sim_step_events(&d->m, &d->sim, &d->o, h, d->o.contact_auto ? &log : NULL, reason, sizeof reason);
     if (st != B7_OK) {
         d->sim = before;   /* the core leaves it unchanged; restated for clarity */
         return fail(inst, "fmi2DoStep from t = %s over %g s: %s", shortest_num(before.t).s, h, reason);
@@ -401,6 +491,12 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
         d->outputs_stale = 1;
         return fail(inst, "fmi2DoStep from t = %s over %g s: the new state cannot be evaluated, state kept: %s",
                     shortest_num(before.t).s, h, why);
+    }
+    if (d->o.contact_auto) {
+        const fmi2Status st_ev = log_events(inst, &log);
+        if (st_ev > status) status = st_ev;
+        if (memcmp(imp_before, d->sim.impulse, sizeof imp_before) != 0) memcpy(d->impulse, d->sim.impulse, sizeof d->impulse);
+        d->event_count = d->sim.event_count > 2147483647L ? 2147483647 : (int)d->sim.event_count;
     }
     return status;
 }

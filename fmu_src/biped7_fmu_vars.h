@@ -115,6 +115,11 @@ B7_VAR(solver_max_step, 41, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.max_step, 
 B7_VAR(contact_tolerance, 42, REAL, PARAMETER, TUNABLE, EXACT, "m", D.o.ground_tol, 0, 1, NUMERICS, o.ground_tol,
        "a contact added by a mode switch must stand within this distance of the ground, in (0, 1) m")
 
+B7_VAR(contact_auto, 43, BOOLEAN, PARAMETER, FIXED, EXACT, NOUNIT, 0, NOMIN, NOMAX, MODEL, o.contact_auto,
+       "true: the FMU decides each foot's contact itself (unilateral heel and toe corners, touchdown, lift-off and roll-over events located inside the step, plastic impacts); contact_left/contact_right are then only the initial modes")
+B7_VAR(event_tolerance, 44, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.event_tol, 0, NOMAX, NUMERICS, o.event_tol,
+       "contact_auto: how closely the time of an event is located inside a step, in [1e-15, 1e-3] s")
+
 /* ---- inputs ----------------------------------------------------------------------------- */
 B7_VAR(Gamma1, 50, REAL, INPUT, CONTINUOUS, EXACT, "N.m", 0, NOMIN, NOMAX, NONE, sim.Gamma[0], "torque on th1 (left ankle), held over a communication step")
 B7_VAR(Gamma2, 51, REAL, INPUT, CONTINUOUS, EXACT, "N.m", 0, NOMIN, NOMAX, NONE, sim.Gamma[1], "torque on th2 (left knee), held over a communication step")
@@ -211,6 +216,15 @@ B7_VAR(impulse_MyR, 285, REAL, OUTPUT, DISCRETE, CALCULATED, "N.m.s", NOSTART, N
 
 B7_VAR(solver_steps, 290, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, solver_steps, "accepted internal integrator steps since initialisation")
 B7_VAR(solver_rejected, 291, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, solver_rejected, "rejected internal integrator steps since initialisation")
+
+B7_VAR(mode_left, 292, ContactKind, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, 0, 3, STATE, sim.ct.kind[0],
+       "the contact the left foot has now: none (0), flat (1), heel (2), toe (3) (equals contact_left when contact_auto is false)")
+B7_VAR(mode_right, 293, ContactKind, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, 0, 3, STATE, sim.ct.kind[1],
+       "the contact the right foot has now (as mode_left)")
+B7_VAR(event_count, 294, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, NOMIN, NOMAX, STATE, event_count,
+       "contact_auto: events since the start (touchdowns, lift-offs, roll-overs; the corners changing at one instant are one event)")
+B7_VAR(last_event_time, 295, REAL, OUTPUT, DISCRETE, CALCULATED, "s", NOSTART, NOMIN, NOMAX, STATE, sim.last_event_time,
+       "contact_auto: time of the latest event (the start time before the first)")
 
 #undef B7_ENUM
 #undef B7_ITEM

@@ -36,6 +36,10 @@ typedef struct {
     double impulse[B7_MAXROWS];     /* of the last mode switch */
     int solver_steps, solver_rejected;
     int redundant_reported;         /* the current stretch of redundant contacts was logged */
+    /* contact_auto */
+    int event_count;                /* sim.event_count as an FMI Integer */
+    int contact_initial[2];         /* contact_left/right at initialisation (changing them later is an error) */
+    int friction_reported[2];       /* the current stretch of |Fx| > mu Fz of each foot was logged */
 } fmu_model_data;
 
 #endif

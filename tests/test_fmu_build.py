@@ -134,7 +134,8 @@ def test_model_structure(md):
     assert set(init) == {v.name for v in md.modelVariables if v.causality == "output" and v.initial == "calculated"}
     states = {md.modelVariables[index[n]] for n in S.X_NAMES + S.XD_NAMES}
     params = {v for v in md.modelVariables if v.causality == "parameter"}
-    solver = {md.modelVariables[index[n]] for n in ("solver_tolerance", "solver_max_step", "contact_tolerance")}
+    solver = {md.modelVariables[index[n]] for n in ("solver_tolerance", "solver_max_step", "contact_tolerance",
+                                                   "event_tolerance")}
     for name, u in init.items():
         deps = set(u.dependencies)
         want = states | (params - solver) | (gammas if name in feed else set())

@@ -165,7 +165,19 @@ typedef struct {
     double tolerance;  /* DOPRI5 local error tolerance, relative and absolute (default 1e-10) */
     double max_step;   /* largest internal step, s (default 1e-3) */
     double ground_tol; /* a contact added must be on the ground within this, m (default 1e-6) */
+    double event_tol;  /* contact_auto: events located to within this, s (default 1e-10) */
+    int contact_auto;  /* 1: the contacts are decided by the rules of biped7_contact.c (default 0) */
 } b7_sim_options;
+
+/* Work bound of one b7_sim_step call (issue 10): at most B7_MAX_STEPS_PER_CALL internal steps
+ * (accepted + rejected); a communication step longer than B7_MAX_STEPS_PER_CALL * max_step is
+ * refused up front. At most B7_MAX_EVENTS_PER_CALL contact events per call, and at most
+ * B7_MAX_CLOSE_EVENTS consecutive events each closer than 10 event_tol to the previous one (a
+ * cascade that does not end): both are an error naming foot, corner, time and count. */
+#define B7_MAX_STEPS_PER_CALL 200000L
+#define B7_MAX_EVENTS_PER_CALL 100
+#define B7_MAX_CLOSE_EVENTS 8
+#define B7_MIN_MAX_STEP 1e-9    /* smallest solver_max_step accepted, s */
 void b7_sim_options_default(b7_sim_options *o);
 /* Rejects an option out of its range, naming it (solver_tolerance, solver_max_step, contact_tolerance). */
 b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t reason_len);
@@ -178,6 +190,10 @@ typedef struct {
     b7_contacts ct;
     double h;                   /* last accepted internal step (warm start) */
     long n_steps, n_rejected, n_eval;
+    /* contact_auto bookkeeping */
+    long event_count;           /* events since the start */
+    double last_event_time;     /* time of the latest event (start time before the first) */
+    double impulse[B7_MAXROWS]; /* impulses of the latest impact (layout of F) */
 } b7_sim;
 
 /* Outputs at the current state (INTERFACE.md "Outputs"). */
@@ -205,6 +221,67 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
 b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, double h,
                       char *reason, size_t reason_len);
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t reason_len);
+
+/* ---- automatic contact (biped7_contact.c) ------------------------------------------------ */
+/* A foot's mode is its set of active sole corners: flat = heel + toe, heel, toe, none. Corner
+ * index c: 0 heel, 1 toe; indicator index 2 foot + c. */
+enum { B7_CORNER_HEEL = 0, B7_CORNER_TOE = 1, B7_NCORNERS = 4 };
+#define B7_TOUCH_TOL 1e-9   /* m: at an event, a corner this close to the ground touches it */
+
+/* Heights z (m) and, if Xd is given, vertical velocities vz (m/s) of the four corners. */
+void b7_corners(const b7_model *m, const double X[B7_NX], const double *Xd, double z[B7_NCORNERS],
+                double *vz);
+/* Normal forces (N) of the active corners of a foot from its wrench (Fx, Fz, My): heel, toe: Fz;
+ * flat: the statics of the sole, Nh + Nt = Fz, moments about the ankle; inactive corners 0. */
+void b7_corner_forces(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
+                      const double F_foot[3], double N[2]);
+/* Event indicators z[2 foot + c]: the height (m) of a free corner, the normal force (N) of an
+ * active one, from the wrenches F (layout of b7_fd_result.F) of the current mode. An event is an
+ * indicator turning negative. */
+void b7_event_indicators_F(const b7_model *m, const double X[B7_NX], const b7_contacts *ct,
+                           const double F[B7_MAXROWS], double z[B7_NCORNERS]);
+/* The same from the state and torques (one forward dynamics in the current mode). */
+b7_status b7_event_indicators(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                              const double Gamma[B7_NU], const b7_contacts *ct, double z[B7_NCORNERS],
+                              char *reason, size_t reason_len);
+
+/* What happened at one event instant, corner by corner. */
+typedef enum { B7_EV_NONE = 0, B7_EV_TOUCHDOWN = 1, B7_EV_LIFTOFF = 2 } b7_event_kind;
+typedef struct {
+    double t;
+    b7_contact before[2], after[2];     /* modes before and after */
+    b7_event_kind what[B7_NCORNERS];    /* per corner: touchdown, lift-off or nothing */
+    double impulse_n[B7_NCORNERS];      /* normal impulse of each corner in the impact (N.s) */
+    double impulse[B7_MAXROWS];         /* the impact's impulses (layout of F) */
+    int impact;                         /* an impact was applied */
+    int policy;                         /* 0 well posed; else B7_POLICY_* (an ill-posed case resolved) */
+    int policy_corner;                  /* the corner (2 foot + c) the policy concerned */
+    double Ekin_before, Ekin_after;
+} b7_event;
+enum {
+    B7_POLICY_FORCES_SEVERAL = 1,   /* several consistent modes: the deterministic choice was made */
+    B7_POLICY_FORCES_NONE = 2,      /* no consistent mode: the pull-free mode nearest consistency */
+    B7_POLICY_IMPACT_SEVERAL = 3,   /* several consistent impact sets: the largest */
+    B7_POLICY_IMPACT_NONE = 4       /* no consistent impact set: sequential pull-free impacts */
+};
+const char *b7_policy_text(int policy);
+
+/* At an event (or at the start): the unilateral plastic impact on the touching corners (if any
+ * approaches the ground), then the new consistent mode (the complementarity problem of the
+ * normal forces, by enumeration), the new corners anchored where they touch, X and Xd projected
+ * onto the new mode. ct, X, Xd updated in place; ev (may be NULL) says what happened. */
+b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], double Xd[B7_NX],
+                             const double Gamma[B7_NU], b7_contacts *ct, b7_event *ev,
+                             char *reason, size_t reason_len);
+
+/* The events of one b7_sim_step_events call (in time order; n_lost counts those beyond cap). */
+typedef struct {
+    int n, n_lost;
+    b7_event ev[16];
+} b7_event_log;
+/* b7_sim_step with the events recorded (log may be NULL). b7_sim_step = this with NULL. */
+b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options *o, double h,
+                             b7_event_log *log, char *reason, size_t reason_len);
 
 /* sizeof of the public structs, in the order b7_params, b7_model, b7_kinematics, b7_fd_result,
  * b7_id_result, b7_contacts, b7_sim_options, b7_sim, b7_outputs: lets a binding check its mirrors. */

@@ -7,6 +7,7 @@
  */
 #include "biped7_internal.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -18,6 +19,8 @@ void b7_sim_options_default(b7_sim_options *o)
     o->tolerance = 1e-10;
     o->max_step = 1e-3;
     o->ground_tol = 1e-6;
+    o->event_tol = 1e-10;
+    o->contact_auto = 0;
 }
 
 b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t n)
@@ -26,12 +29,22 @@ b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t n)
         b7_reason(reason, n, "solver_tolerance = %g: must be in [1e-14, 1e-2]", o->tolerance);
         return B7_ERR_INPUT;
     }
-    if (!(o->max_step > 0 && o->max_step <= 1)) {
-        b7_reason(reason, n, "solver_max_step = %g: must be in (0, 1] s", o->max_step);
+    if (!(o->max_step >= B7_MIN_MAX_STEP && o->max_step <= 1)) {
+        b7_reason(reason, n, "solver_max_step = %g: must be in (0, 1] s, and at least %g s (smaller internal steps serve "
+                  "no physical use: the doubles of the time lose them, and the work of one step would be unbounded)",
+                  o->max_step, B7_MIN_MAX_STEP);
         return B7_ERR_INPUT;
     }
     if (!(o->ground_tol > 0 && o->ground_tol < 1)) {
         b7_reason(reason, n, "contact_tolerance = %g: must be in (0, 1) m", o->ground_tol);
+        return B7_ERR_INPUT;
+    }
+    if (!(o->event_tol >= 1e-15 && o->event_tol <= 1e-3)) {
+        b7_reason(reason, n, "event_tolerance = %g: must be in [1e-15, 1e-3] s", o->event_tol);
+        return B7_ERR_INPUT;
+    }
+    if (o->contact_auto != 0 && o->contact_auto != 1) {
+        b7_reason(reason, n, "contact_auto = %d: must be 0 (false) or 1 (true)", o->contact_auto);
         return B7_ERR_INPUT;
     }
     return B7_OK;
@@ -83,6 +96,24 @@ b7_status b7_sim_init(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
     for (i = 0; i < B7_NX; i++) if (fabs(w.X[i] - X[i]) > corr) corr = fabs(w.X[i] - X[i]);
     st = b7_impact(m, w.X, Xd, left, right, w.Xd, impulse, reason, n);
     if (st != B7_OK) return st;
+    w.last_event_time = t0;
+    if (o->contact_auto) {
+        /* the initial modes are a guess: no free corner below the ground, then the consistent mode */
+        static const char *const side[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
+        double z[B7_NCORNERS];
+        int c;
+        b7_corners(m, w.X, NULL, z, NULL);
+        for (c = 0; c < B7_NCORNERS; c++)
+            if (z[c] < -o->ground_tol) {
+                b7_reason(reason, n, "contact_auto: the %s %s starts %.6g m below the ground (contact_%s = %s; "
+                          "more than contact_tolerance = %g m)", side[c / 2], corner[c % 2], -z[c], side[c / 2],
+                          b7_contact_name(w.ct.kind[c / 2]), o->ground_tol);
+                return B7_ERR_CONTACT;
+            }
+        st = b7_contact_resolve(m, t0, w.X, w.Xd, w.Gamma, &w.ct, NULL, reason, n);
+        if (st != B7_OK) return st;
+        for (i = 0; i < B7_NX; i++) if (fabs(w.X[i] - X[i]) > corr) corr = fabs(w.X[i] - X[i]);
+    }
     if (correction) *correction = corr;
     *s = w;
     return B7_OK;
@@ -100,6 +131,10 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
     b7_status st = b7_sim_options_check(o, reason, n);
     if (st == B7_OK) st = b7_check_input(left, right, s->X, s->Xd, reason, n);
     if (st != B7_OK) return st;
+    if (o->contact_auto && (left != s->ct.kind[0] || right != s->ct.kind[1])) {
+        b7_reason(reason, n, "contact_auto is on: the model decides the contacts itself (no mode switch from outside)");
+        return B7_ERR_INPUT;
+    }
     for (f = 0; f < 2; f++) {
         double ax, height;
         if (kind[f] == w.ct.kind[f]) continue;
@@ -122,7 +157,7 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
     return B7_OK;
 }
 
-static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, double *dy,
+static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, double *dy, double *F,
                        char *reason, size_t n)
 {
     b7_fd_result fd;
@@ -130,31 +165,124 @@ static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, doub
     if (st != B7_OK) return st;
     memcpy(dy, y + B7_NX, B7_NX * sizeof dy[0]);
     memcpy(dy + B7_NX, fd.Xdd, B7_NX * sizeof dy[0]);
+    if (F) memcpy(F, fd.F, sizeof fd.F);
     return B7_OK;
 }
+
+/* Dormand-Prince 5(4) tableau, and Hairer's dense output (DOPRI5 contd5: a 4th-order continuous
+ * extension) */
+static const double a21 = 1.0 / 5;
+static const double a31 = 3.0 / 40, a32 = 9.0 / 40;
+static const double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
+static const double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561, a54 = -212.0 / 729;
+static const double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176,
+                    a65 = -5103.0 / 18656;
+static const double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784, b6 = 11.0 / 84;
+static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200,
+                    e6 = 22.0 / 525, e7 = -1.0 / 40;
+static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32700410799.0,
+                    d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
+                    d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
+
+typedef struct { double k1[NY], k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], k7[NY], y5[NY], F7[B7_MAXROWS]; } dp_work;
+
+/* One Dormand-Prince step of size h from y: the stages, y5 and the scaled error norm. */
+static b7_status dp_attempt(const b7_model *m, b7_sim *w, const double *y, double h, double tol,
+                            dp_work *K, double *err_out, char *reason, size_t n)
+{
+    double yt[NY], err = 0;
+    int i;
+    b7_status st;
+#define STAGE(k, expr) \
+    do { \
+        for (i = 0; i < NY; i++) yt[i] = y[i] + h * (expr); \
+        if ((st = deriv(m, w, yt, K->k, NULL, reason, n)) != B7_OK) return st; \
+        w->n_eval++; \
+    } while (0)
+    if ((st = deriv(m, w, y, K->k1, NULL, reason, n)) != B7_OK) return st;
+    w->n_eval++;
+    STAGE(k2, a21 * K->k1[i]);
+    STAGE(k3, a31 * K->k1[i] + a32 * K->k2[i]);
+    STAGE(k4, a41 * K->k1[i] + a42 * K->k2[i] + a43 * K->k3[i]);
+    STAGE(k5, a51 * K->k1[i] + a52 * K->k2[i] + a53 * K->k3[i] + a54 * K->k4[i]);
+    STAGE(k6, a61 * K->k1[i] + a62 * K->k2[i] + a63 * K->k3[i] + a64 * K->k4[i] + a65 * K->k5[i]);
+#undef STAGE
+    for (i = 0; i < NY; i++)
+        K->y5[i] = y[i] + h * (b1 * K->k1[i] + b3 * K->k3[i] + b4 * K->k4[i] + b5 * K->k5[i] + b6 * K->k6[i]);
+    if ((st = deriv(m, w, K->y5, K->k7, K->F7, reason, n)) != B7_OK) return st;
+    w->n_eval++;
+    for (i = 0; i < NY; i++) {
+        const double ei = h * (e1 * K->k1[i] + e3 * K->k3[i] + e4 * K->k4[i] + e5 * K->k5[i] + e6 * K->k6[i] + e7 * K->k7[i]);
+        const double sc = tol * (1 + fmax(fabs(y[i]), fabs(K->y5[i])));
+        err += (ei / sc) * (ei / sc);
+    }
+    *err_out = sqrt(err / NY);
+    return B7_OK;
+}
+
+/* the continuous extension at theta in [0, 1] of the step y -> K->y5 of size h */
+static void dense(const double *y, const dp_work *K, double h, double theta, double *out)
+{
+    const double t1 = 1 - theta;
+    int i;
+    for (i = 0; i < NY; i++) {
+        const double r2 = K->y5[i] - y[i], r3 = h * K->k1[i] - r2, r4 = r2 - h * K->k7[i] - r3;
+        const double r5 = h * (d1 * K->k1[i] + d3 * K->k3[i] + d4 * K->k4[i] + d5 * K->k5[i] + d6 * K->k6[i] + d7 * K->k7[i]);
+        out[i] = y[i] + theta * (r2 + t1 * (r3 + theta * (r4 + t1 * r5)));
+    }
+}
+
+/* min over the indicators of mask at the dense state of theta */
+static b7_status ind_at(const b7_model *m, const b7_sim *w, const double *y, const dp_work *K, double h, double theta,
+                        int mask, double *val, double g[B7_NCORNERS], char *reason, size_t n)
+{
+    double yt[NY];
+    int c;
+    b7_status st;
+    dense(y, K, h, theta, yt);
+    st = b7_event_indicators(m, yt, yt + B7_NX, w->Gamma, &w->ct, g, reason, n);
+    if (st != B7_OK) return st;
+    *val = INFINITY;
+    for (c = 0; c < B7_NCORNERS; c++) if ((mask & (1 << c)) && g[c] < *val) *val = g[c];
+    return B7_OK;
+}
+
+static const char *const side_name[2] = {"left", "right"};
+static const char *const corner_name[2] = {"heel", "toe"};
 
 b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, double hcom,
                       char *reason, size_t n)
 {
-    /* Dormand-Prince 5(4) tableau */
-    static const double a21 = 1.0 / 5;
-    static const double a31 = 3.0 / 40, a32 = 9.0 / 40;
-    static const double a41 = 44.0 / 45, a42 = -56.0 / 15, a43 = 32.0 / 9;
-    static const double a51 = 19372.0 / 6561, a52 = -25360.0 / 2187, a53 = 64448.0 / 6561, a54 = -212.0 / 729;
-    static const double a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247, a64 = 49.0 / 176,
-                        a65 = -5103.0 / 18656;
-    static const double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784, b6 = 11.0 / 84;
-    static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920, e5 = -17253.0 / 339200,
-                        e6 = 22.0 / 525, e7 = -1.0 / 40;
+    return b7_sim_step_events(m, s, o, hcom, NULL, reason, n);
+}
+
+b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options *o, double hcom,
+                             b7_event_log *log, char *reason, size_t n)
+{
     b7_sim w = *s;
     const double t_end = s->t + hcom, tol = o->tolerance;
-    double y[NY], h, hprop;
+    const double hmin = 16 * DBL_EPSILON * fmax(1.0, fabs(s->t) + fabs(hcom));
+    const int autoc = o->contact_auto != 0;
+    double y[NY], h, hprop, g0[B7_NCORNERS];
     long guard = 0;
-    int i;
+    int i, n_events = 0, n_close = 0;
+    dp_work K;
     b7_status st = b7_sim_options_check(o, reason, n);
     if (st != B7_OK) return st;
+    if (log) { log->n = 0; log->n_lost = 0; }
     if (!(hcom > 0) || !isfinite(hcom)) {
         b7_reason(reason, n, "communication step = %g: must be a finite number > 0", hcom);
+        return B7_ERR_INPUT;
+    }
+    if (!(t_end > s->t)) {
+        b7_reason(reason, n, "communication step = %g at t = %s: below the resolution of the time there (t + h == t)",
+                  hcom, shortest_num(s->t).s);
+        return B7_ERR_INPUT;
+    }
+    if (hcom > (double)B7_MAX_STEPS_PER_CALL * o->max_step) {
+        b7_reason(reason, n, "communication step = %g s: longer than B7_MAX_STEPS_PER_CALL = %ld internal steps of "
+                  "solver_max_step = %g s (the work bound of one step); use shorter communication steps or a larger solver_max_step",
+                  hcom, B7_MAX_STEPS_PER_CALL, o->max_step);
         return B7_ERR_INPUT;
     }
     for (i = 0; i < B7_NU; i++)
@@ -164,60 +292,145 @@ b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
         }
     memcpy(y, w.X, sizeof w.X);
     memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
+    if (autoc && (st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
     hprop = w.h > 0 ? w.h : 0.1 * o->max_step;   /* proposed step, carried across calls */
     while (w.t < t_end) {
-        double k1[NY], k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], k7[NY], yt[NY], y5[NY], err = 0;
+        double err = 0;
         const double rest = t_end - w.t;
-        int last = 0;
+        int last = 0, tiny;
         h = hprop < o->max_step ? hprop : o->max_step;
         if (h * (1 + 1e-9) >= rest) { h = rest; last = 1; }
         else if (h > 0.5 * rest) h = 0.5 * rest;   /* avoid a sliver of a last step */
-        if (++guard > 100000000L || h < 1e-14 * (1 + fabs(w.t))) {
+        /* a last piece shorter than the smallest controlled step is taken as one explicit sub-step */
+        tiny = last && h < hmin;
+        if (!tiny && h < hmin) {
             b7_reason(reason, n, "integrator step size underflow at t = %s (h = %g) in mode (left %s, right %s)",
                       shortest_num(w.t).s, h, b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]));
             return B7_ERR_STEP;
         }
-#define STAGE(k, expr) \
-        do { \
-            for (i = 0; i < NY; i++) yt[i] = y[i] + h * (expr); \
-            if ((st = deriv(m, &w, yt, k, reason, n)) != B7_OK) goto fail; \
-            w.n_eval++; \
-        } while (0)
-        if ((st = deriv(m, &w, y, k1, reason, n)) != B7_OK) goto fail;
-        w.n_eval++;
-        STAGE(k2, a21 * k1[i]);
-        STAGE(k3, a31 * k1[i] + a32 * k2[i]);
-        STAGE(k4, a41 * k1[i] + a42 * k2[i] + a43 * k3[i]);
-        STAGE(k5, a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i]);
-        STAGE(k6, a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i]);
-        for (i = 0; i < NY; i++) y5[i] = y[i] + h * (b1 * k1[i] + b3 * k3[i] + b4 * k4[i] + b5 * k5[i] + b6 * k6[i]);
-        if ((st = deriv(m, &w, y5, k7, reason, n)) != B7_OK) goto fail;
-        w.n_eval++;
-#undef STAGE
-        for (i = 0; i < NY; i++) {
-            const double ei = h * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]);
-            const double sc = tol * (1 + fmax(fabs(y[i]), fabs(y5[i])));
-            err += (ei / sc) * (ei / sc);
+        if (++guard > B7_MAX_STEPS_PER_CALL) {
+            b7_reason(reason, n, "the step needed more than B7_MAX_STEPS_PER_CALL = %ld internal steps (stopped at t = %s, "
+                      "h = %g, mode (left %s, right %s)): the dynamics are too fast for this step (huge torques?)",
+                      B7_MAX_STEPS_PER_CALL, shortest_num(w.t).s, h, b7_contact_name(w.ct.kind[0]),
+                      b7_contact_name(w.ct.kind[1]));
+            return B7_ERR_STEP;
         }
-        err = sqrt(err / NY);
+        if ((st = dp_attempt(m, &w, y, h, tol, &K, &err, reason, n)) != B7_OK) goto fail;
         if (!isfinite(err)) {
             b7_reason(reason, n, "the state became non-finite at t = %s in mode (left %s, right %s)",
                       shortest_num(w.t).s, b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]));
             return B7_ERR_STEP;
         }
-        if (err <= 1) {
-            w.t = last ? t_end : w.t + h;
-            memcpy(w.X, y5, sizeof w.X);
-            memcpy(w.Xd, y5 + B7_NX, sizeof w.Xd);
-            if (w.ct.kind[0] != B7_NONE || w.ct.kind[1] != B7_NONE) {
-                st = b7_project_position(m, w.X, &w.ct, POS_TOL, reason, n);
-                if (st == B7_OK) st = b7_impact(m, w.X, w.Xd, w.ct.kind[0], w.ct.kind[1], w.Xd, NULL, reason, n);
-                if (st != B7_OK) goto fail;
+        if (err <= 1 || tiny) {
+            if (autoc) {
+                double g1[B7_NCORNERS];
+                int c, cross = 0;
+                b7_event_indicators_F(m, K.y5, &w.ct, K.F7, g1);
+                for (c = 0; c < B7_NCORNERS; c++) if (g1[c] < 0) cross |= 1 << c;
+                if (cross) {
+                    /* locate the first crossing on the dense output: Illinois on min_c g_c(theta) */
+                    double ta = 0, tb = 1, fa = INFINITY, fb, gb[B7_NCORNERS], yb[NY], tev;
+                    int it, side = 0, trig = -1, started = 0;
+                    b7_event ev;
+                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g0[c] < fa) fa = g0[c];
+                    fb = INFINITY;
+                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g1[c] < fb) fb = g1[c];
+                    memcpy(gb, g1, sizeof gb);
+                    if (!(fa > 0)) { tb = 0; started = 1; }   /* already at or past zero at the start */
+                    for (it = 0; !started && it < 200 && (tb - ta) * h > o->event_tol; it++) {
+                        double tm, fm, gm[B7_NCORNERS];
+                        tm = (ta * fb - tb * fa) / (fb - fa);
+                        if (!(tm > ta && tm < tb)) tm = 0.5 * (ta + tb);
+                        if ((st = ind_at(m, &w, y, &K, h, tm, cross, &fm, gm, reason, n)) != B7_OK) goto fail;
+                        if (fm < 0) {
+                            tb = tm; fb = fm; memcpy(gb, gm, sizeof gb);
+                            if (side == -1) fa *= 0.5;
+                            side = -1;
+                        } else {
+                            ta = tm; fa = fm;
+                            if (side == 1) fb *= 0.5;
+                            side = 1;
+                        }
+                        /* the bracket may shrink from one side only: bisect once in a while */
+                        if (it % 8 == 7 && (tb - ta) * h > o->event_tol) {
+                            tm = 0.5 * (ta + tb);
+                            if ((st = ind_at(m, &w, y, &K, h, tm, cross, &fm, gm, reason, n)) != B7_OK) goto fail;
+                            if (fm < 0) { tb = tm; fb = fm; memcpy(gb, gm, sizeof gb); }
+                            else { ta = tm; fa = fm; }
+                            side = 0;
+                        }
+                    }
+                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && (trig < 0 || gb[c] < gb[trig])) trig = c;
+                    if (tb <= 0) memcpy(yb, y, sizeof yb);
+                    else if (tb >= 1) memcpy(yb, K.y5, sizeof yb);
+                    else dense(y, &K, h, tb, yb);
+                    tev = tb >= 1 ? (last ? t_end : w.t + h) : w.t + tb * h;
+                    if (tev > t_end) tev = t_end;
+                    memcpy(w.X, yb, sizeof w.X);
+                    memcpy(w.Xd, yb + B7_NX, sizeof w.Xd);
+                    if (w.ct.kind[0] != B7_NONE || w.ct.kind[1] != B7_NONE) {
+                        st = b7_project_position(m, w.X, &w.ct, POS_TOL, reason, n);
+                        if (st == B7_OK) st = b7_impact(m, w.X, w.Xd, w.ct.kind[0], w.ct.kind[1], w.Xd, NULL, reason, n);
+                        if (st != B7_OK) goto fail;
+                    }
+                    w.t = tev;
+                    st = b7_contact_resolve(m, tev, w.X, w.Xd, w.Gamma, &w.ct, &ev, reason, n);
+                    if (st != B7_OK) goto fail;
+                    n_events++;
+                    n_close = (w.event_count > 0 && tev - w.last_event_time <= 10 * o->event_tol) ? n_close + 1 : 1;
+                    w.event_count++;
+                    w.last_event_time = tev;
+                    if (ev.impact) memcpy(w.impulse, ev.impulse, sizeof w.impulse);
+                    if (log) {
+                        if (log->n < (int)(sizeof log->ev / sizeof log->ev[0])) log->ev[log->n++] = ev;
+                        else log->n_lost++;
+                    }
+                    if (n_close > B7_MAX_CLOSE_EVENTS || n_events > B7_MAX_EVENTS_PER_CALL) {
+                        const int many = n_events > B7_MAX_EVENTS_PER_CALL;
+                        b7_reason(reason, n, "contact event cascade at t = %s: %d events %s (the %s %s %s last; "
+                                  "mode now left %s, right %s; %s); limit %s = %d: %s",
+                                  shortest_num(tev).s, many ? n_events : n_close,
+                                  many ? "in one communication step" : "each within 10 event_tolerance of the previous",
+                                  side_name[trig / 2], corner_name[trig % 2],
+                                  (w.ct.kind[trig / 2] == B7_FLAT || w.ct.kind[trig / 2] == (trig % 2 ? B7_TOE : B7_HEEL))
+                                      ? "touched down" : "lifted off",
+                                  b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]), b7_policy_text(ev.policy),
+                                  many ? "B7_MAX_EVENTS_PER_CALL" : "B7_MAX_CLOSE_EVENTS",
+                                  many ? B7_MAX_EVENTS_PER_CALL : B7_MAX_CLOSE_EVENTS,
+                                  many ? "use shorter communication steps" : "the sticking contact has no admissible continuation here");
+                        return B7_ERR_CONTACT;
+                    }
+                    memcpy(y, w.X, sizeof w.X);
+                    memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
+                    if ((st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+                    w.n_steps++;
+                    continue;
+                }
+                memcpy(g0, g1, sizeof g0);
+            }
+            {
+                double Xn[B7_NX], Xdn[B7_NX];
+                memcpy(Xn, K.y5, sizeof Xn);
+                memcpy(Xdn, K.y5 + B7_NX, sizeof Xdn);
+                if (w.ct.kind[0] != B7_NONE || w.ct.kind[1] != B7_NONE) {
+                    st = b7_project_position(m, Xn, &w.ct, POS_TOL, reason, n);
+                    if (st == B7_OK) st = b7_impact(m, Xn, Xdn, w.ct.kind[0], w.ct.kind[1], Xdn, NULL, reason, n);
+                    if (st != B7_OK) {
+                        /* the accepted step left the contacts too far to project: retry it smaller */
+                        if (tiny || h <= 4 * hmin) goto fail;
+                        w.n_rejected++;
+                        hprop = 0.25 * h;
+                        continue;
+                    }
+                }
+                w.t = last ? t_end : w.t + h;
+                memcpy(w.X, Xn, sizeof w.X);
+                memcpy(w.Xd, Xdn, sizeof w.Xd);
             }
             memcpy(y, w.X, sizeof w.X);
             memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
             w.n_steps++;
-            {
+            if (!tiny) {
                 /* a last step shortened to land on t_end does not shrink the proposal */
                 const double grown = h * fmin(5.0, fmax(0.2, 0.9 * pow(err > 1e-30 ? err : 1e-30, -0.2)));
                 hprop = last && grown < hprop ? hprop : grown;

@@ -17,10 +17,10 @@ from .errors import InvalidSetupError, SimulationError
 from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES
 from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
-from .simulation import outputs_at_start, simulate
+from .simulation import EVENT_DTYPE, SimulationResult, events_from_log, outputs_at_start, simulate
 
 __all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "default_weights",
            "uncontrollable_modes", "outputs_at_start", "X_NAMES", "XD_NAMES", "XDD_NAMES", "STATE_NAMES",
-           "INPUT_NAMES", "KNEES", "CONTACT_KINDS"]
+           "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "SimulationResult", "events_from_log", "EVENT_DTYPE"]
 __version__ = "0.1.0"

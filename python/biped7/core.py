@@ -74,19 +74,36 @@ class _Contacts(C.Structure):
 
 
 class _SimOptions(C.Structure):
-    _fields_ = [("tolerance", C.c_double), ("max_step", C.c_double), ("ground_tol", C.c_double)]
+    _fields_ = [("tolerance", C.c_double), ("max_step", C.c_double), ("ground_tol", C.c_double),
+                ("event_tol", C.c_double), ("contact_auto", C.c_int)]
 
 
 class _Sim(C.Structure):
     _fields_ = [("t", C.c_double), ("X", _d(NX)), ("Xd", _d(NX)), ("Gamma", _d(NU)),
                 ("ct", _Contacts), ("h", C.c_double), ("n_steps", C.c_long),
-                ("n_rejected", C.c_long), ("n_eval", C.c_long)]
+                ("n_rejected", C.c_long), ("n_eval", C.c_long), ("event_count", C.c_long),
+                ("last_event_time", C.c_double), ("impulse", _d(MAXROWS))]
 
 
 class _Outputs(C.Structure):
     _fields_ = [("fd", _FD), ("kin", _Kinematics), ("xCoP", _d(2)), ("cop_defined", C.c_int * 2),
                 ("contact_ok", C.c_int * 2), ("constraint_error", C.c_double)]
 
+
+class _Event(C.Structure):
+    _fields_ = [("t", C.c_double), ("before", C.c_int * 2), ("after", C.c_int * 2), ("what", C.c_int * 4),
+                ("impulse_n", _d(4)), ("impulse", _d(MAXROWS)), ("impact", C.c_int), ("policy", C.c_int),
+                ("policy_corner", C.c_int), ("Ekin_before", C.c_double), ("Ekin_after", C.c_double)]
+
+
+class _EventLog(C.Structure):
+    _fields_ = [("n", C.c_int), ("n_lost", C.c_int), ("ev", _Event * 16)]
+
+
+#: b7_event.what
+EVENT_WHAT = {0: "none", 1: "touchdown", 2: "lift-off"}
+CONTACT_NAMES = {v: k for k, v in CONTACTS.items()}
+CORNERS = (("left", "heel"), ("left", "toe"), ("right", "heel"), ("right", "toe"))
 
 _MIRRORS = (_Params, _Model, _Kinematics, _FD, _ID, _Contacts, _SimOptions, _Sim, _Outputs)
 
@@ -137,6 +154,11 @@ def _load():
         "b7_sim_step": (C.c_int, [P(_Model), P(_Sim), P(_SimOptions), C.c_double, R, sz]),
         "b7_sim_outputs": (C.c_int, [P(_Model), P(_Sim), P(_Outputs), R, sz]),
         "b7_struct_sizes": (None, [P(C.c_size_t)]),
+        "b7_sim_step_events": (C.c_int, [P(_Model), P(_Sim), P(_SimOptions), C.c_double, P(_EventLog), R, sz]),
+        "b7_corners": (None, [P(_Model), dp, dp, dp, dp]),
+        "b7_corner_forces": (None, [P(_Model), dp, C.c_int, C.c_int, dp, dp]),
+        "b7_event_indicators": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), dp, R, sz]),
+        "b7_contact_resolve": (C.c_int, [P(_Model), C.c_double, dp, dp, dp, P(_Contacts), P(_Event), R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -359,15 +381,41 @@ class Core:
         return bool(self._lib.b7_contact_ok(C.byref(self._m), _ptr(X), _foot(foot),
                                             _kind(kind, "kind"), _ptr(F)))
 
-    def simulator(self, X, Xd, left="flat", right="flat", t0=0.0, tolerance=None, max_step=None):
+    def corners(self, X, Xd=None):
+        """Heights z (4) and vertical velocities vz (4) of the sole corners, in the order left heel,
+        left toe, right heel, right toe (m, m/s)."""
+        X = _vec(X, NX, "X")
+        Xd = np.zeros(NX) if Xd is None else _vec(Xd, NX, "Xd")
+        z, vz = np.zeros(4), np.zeros(4)
+        self._lib.b7_corners(C.byref(self._m), _ptr(X), _ptr(Xd), _ptr(z), _ptr(vz))
+        return z, vz
+
+    def corner_forces(self, X, foot, kind, F_foot):
+        """Normal forces (heel, toe) in N of a foot in mode ``kind`` with wrench (Fx, Fz, My)."""
+        X, F = _vec(X, NX, "X"), _vec(F_foot, 3, "F_foot")
+        N = np.zeros(2)
+        self._lib.b7_corner_forces(C.byref(self._m), _ptr(X), _foot(foot), _kind(kind, "kind"), _ptr(F), _ptr(N))
+        return N
+
+    def event_indicators(self, X, Xd, Gamma, left, right):
+        """The 4 event indicators (free corner: height in m; active corner: normal force in N)."""
+        X, Xd, G = _vec(X, NX, "X"), _vec(Xd, NX, "Xd"), _vec(Gamma, NU, "Gamma")
+        g = np.zeros(4)
+        self._call(self._lib.b7_event_indicators, _ptr(X), _ptr(Xd), _ptr(G),
+                   C.byref(self._contacts(left, right, (0.0, 0.0))), _ptr(g))
+        return g
+
+    def simulator(self, X, Xd, left="flat", right="flat", t0=0.0, tolerance=None, max_step=None,
+                  contact_auto=False, event_tolerance=None, Gamma=None):
         """A Simulator (the FMU's integrator, without FMI) started at (X, Xd)."""
-        return Simulator(self, X, Xd, left, right, t0, tolerance, max_step)
+        return Simulator(self, X, Xd, left, right, t0, tolerance, max_step, contact_auto, event_tolerance, Gamma)
 
 
 class Simulator:
     """The core's integrator (DOPRI5 with projection onto the contacts), as the FMU runs it."""
 
-    def __init__(self, core, X, Xd, left, right, t0=0.0, tolerance=None, max_step=None):
+    def __init__(self, core, X, Xd, left, right, t0=0.0, tolerance=None, max_step=None, contact_auto=False,
+                 event_tolerance=None, Gamma=None):
         self.core = core
         lib = core._lib
         self.opts = _SimOptions()
@@ -376,12 +424,45 @@ class Simulator:
             self.opts.tolerance = tolerance
         if max_step is not None:
             self.opts.max_step = max_step
+        if event_tolerance is not None:
+            self.opts.event_tol = event_tolerance
         self._s = _Sim()
         X, Xd = _vec(X, NX, "X"), _vec(Xd, NX, "Xd")
         corr = np.zeros(1)
+        # with contact_auto, the initial mode selection runs after the torques are set (as in the FMU)
         core._call(lib.b7_sim_init, C.byref(self._s), C.byref(self.opts), C.c_double(t0), _ptr(X),
                    _ptr(Xd), _kind(left, "contact_left"), _kind(right, "contact_right"), _ptr(corr))
         self.correction = float(corr[0])
+        #: events of the run: list of dicts (time, foot, corner, what, impulse, ...)
+        self.events = []
+        if Gamma is not None:
+            self.set_torques(Gamma)
+        if contact_auto:
+            self.opts.contact_auto = 1
+            self.resolve()
+
+    def resolve(self):
+        """The contact mode selection (and impact) at the current state, as at an event."""
+        ev = _Event()
+        X, Xd = np.array(self._s.X), np.array(self._s.Xd)
+        G = np.array(self._s.Gamma)
+        self.core._call(self.core._lib.b7_contact_resolve, C.c_double(self._s.t), _ptr(X), _ptr(Xd), _ptr(G),
+                        C.byref(self._s.ct), C.byref(ev))
+        self._s.X[:] = X
+        self._s.Xd[:] = Xd
+        return ev
+
+    @property
+    def modes(self):
+        return tuple(CONTACT_NAMES[k] for k in self._s.ct.kind)
+
+    @property
+    def event_count(self):
+        return self._s.event_count
+
+    @property
+    def last_event_time(self):
+        return self._s.last_event_time
 
     @property
     def t(self):
@@ -411,7 +492,23 @@ class Simulator:
         return imp
 
     def step(self, h):
-        self.core._call(self.core._lib.b7_sim_step, C.byref(self._s), C.byref(self.opts), C.c_double(h))
+        if not self.opts.contact_auto:
+            self.core._call(self.core._lib.b7_sim_step, C.byref(self._s), C.byref(self.opts), C.c_double(h))
+            return
+        log = _EventLog()
+        try:
+            self.core._call(self.core._lib.b7_sim_step_events, C.byref(self._s), C.byref(self.opts), C.c_double(h),
+                            C.byref(log))
+        finally:
+            for e in log.ev[:log.n]:
+                for c, (foot, corner) in enumerate(CORNERS):
+                    if e.what[c]:
+                        self.events.append({"time": e.t, "foot": foot, "corner": corner,
+                                            "what": EVENT_WHAT[e.what[c]], "impulse": e.impulse_n[c],
+                                            "before": tuple(CONTACT_NAMES[k] for k in e.before),
+                                            "after": tuple(CONTACT_NAMES[k] for k in e.after),
+                                            "policy": e.policy, "Ekin_before": e.Ekin_before,
+                                            "Ekin_after": e.Ekin_after, "impulses": np.array(e.impulse)})
 
     def outputs(self):
         o = _Outputs()

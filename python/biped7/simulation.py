@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -85,8 +86,49 @@ def _time_grid(stop_time, step):
     return times
 
 
+#: dtype of the events table of :func:`simulate` with ``contact_auto=True``
+EVENT_DTYPE = np.dtype([("time", float), ("foot", "U5"), ("corner", "U4"), ("what", "U9"), ("impulse", float),
+                        ("mode_before", "U4"), ("mode_after", "U4"), ("Ekin_before", float), ("Ekin_after", float)])
+
+_EVENT_RE = re.compile(r"event: t = (?P<time>\S+) s, foot = (?P<foot>\w+), corner = (?P<corner>\w+), "
+                       r"what = (?P<what>[\w-]+), impulse = (?P<impulse>\S+) N\.s, mode (?P<before>\w+) -> (?P<after>\w+) "
+                       r".*kinetic energy (?P<e0>\S+) J -> (?P<e1>\S+) J")
+
+
+def events_from_log(log):
+    """The contact events of an FMU log (list of (status, category, message)) as a numpy structured
+    array of :data:`EVENT_DTYPE`: time (s), foot ('left'/'right'), corner ('heel'/'toe'), what
+    ('touchdown', 'lift-off', 'roll-over'), impulse (the corner's normal impulse, N.s; 0 when the
+    corner comes down at rest or leaves), mode_before/mode_after of that foot, and the kinetic energy
+    (J) just before and after. One row per corner that changed (both corners of a foot landing flat
+    together: two rows with the same time)."""
+    rows = []
+    for _, category, message in log:
+        if category != "logEvents":
+            continue
+        m = _EVENT_RE.search(message)
+        if m:
+            rows.append((float(m["time"]), m["foot"], m["corner"], m["what"], float(m["impulse"]), m["before"],
+                         m["after"], float(m["e0"]), float(m["e1"])))
+    return np.array(rows, dtype=EVENT_DTYPE)
+
+
+class SimulationResult(np.ndarray):
+    """The structured array :func:`simulate` returns with ``contact_auto=True``: rows and columns as
+    without, plus the attribute ``events`` (a structured array, see :func:`events_from_log`)."""
+
+    def __array_finalize__(self, obj):
+        self.events = getattr(obj, "events", np.zeros(0, dtype=EVENT_DTYPE))
+
+
+def _with_events(result, log):
+    out = result.view(SimulationResult)
+    out.events = events_from_log(log)
+    return out
+
+
 def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat", start=None, params=None,
-             torques=None, step=1e-3, fmu=None, contacts=None, progress=None, log=None):
+             torques=None, step=1e-3, fmu=None, contacts=None, progress=None, log=None, contact_auto=False):
     """Simulate the nonlinear biped (the FMU) from t = 0 to ``stop_time``.
 
     Parameters
@@ -129,6 +171,14 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
     log : list, optional
         If given, receives the FMU's log messages of the run as (status, category, message) tuples
         (status 0 OK, 1 warning, 3 error), e.g. the projection of a start that violated the contacts.
+    contact_auto : bool
+        True: the FMU decides the contacts itself (parameter ``contact_auto``: unilateral heel and
+        toe corners, touchdown/lift-off/roll-over events located inside each step, plastic impacts);
+        contact_left/contact_right are then the initial modes only and ``contacts`` must be None.
+        The columns ``mode_left``, ``mode_right`` (0 none, 1 flat, 2 heel, 3 toe), ``event_count``
+        and ``last_event_time`` say what the feet do; the result is a :class:`SimulationResult`
+        whose attribute ``events`` is the table of events (time, foot, corner, what, impulse, ...;
+        see :func:`events_from_log`), also on ``SimulationError.result`` after a failure.
 
     Returns
     -------
@@ -152,6 +202,13 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
     _check.contact(contact_right, "contact_right")
     start = _check.start(start, info)
     params = _check.params(params, info)
+    if contact_auto:
+        if contacts is not None:
+            raise ValueError("contacts: a mode-switch schedule cannot be combined with contact_auto=True "
+                             "(the FMU decides the contacts itself)")
+        if "contact_auto" not in info.parameters:
+            raise ValueError(f"contact_auto=True: the FMU {info.path} has no parameter contact_auto")
+        params["contact_auto"] = True
     times = _time_grid(stop_time, step)
     kind, source = _torque_source(torques, times)
     schedule = _schedule(contacts, times, float(step))
@@ -194,6 +251,8 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
                     bar.update(k + 1 - bar.n)
     except SimulationError as e:
         e.result = _assemble(info, inst, times[:k], reals[:k], bools[:k], ints[:k], gam[:k])
+        if contact_auto:
+            e.result = _with_events(e.result, inst.log)
         raise
     finally:
         if bar is not None:
@@ -201,7 +260,8 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
         if log is not None:
             log.extend(inst.log)
         inst.free()
-    return _assemble(info, inst, times, reals, bools, ints, gam)
+    result = _assemble(info, inst, times, reals, bools, ints, gam)
+    return _with_events(result, inst.log) if contact_auto else result
 
 
 def _assemble(info, inst, times, reals, bools, ints, gam):

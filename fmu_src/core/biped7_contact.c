@@ -1,0 +1,401 @@
+/*
+ * Automatic contact (contact_auto): unilateral feet touching the ground at the two corners of the
+ * sole, heel and toe. A foot's mode is its set of active corners (flat = heel + toe, heel, toe,
+ * none); an active corner sticks where it touched (its x and z are held).
+ *
+ *   Event indicators   b7_event_indicators: the height z of every free corner and the normal force
+ *                      N of every active one (a flat foot's Fz split onto heel and toe by the
+ *                      statics of the sole: Nh + Nt = Fz, moment about the ankle = My). An event
+ *                      is an indicator turning negative: touchdown (z = 0 moving down) or
+ *                      lift-off (N = 0); roll-overs are the lift-off of one corner of a flat foot
+ *                      (flat -> toe, flat -> heel) or the touchdown of the other corner of a
+ *                      heel/toe foot (heel -> flat, toe -> flat).
+ *   Unilateral impact  over the touching corners T (active ones and those within B7_TOUCH_TOL of the
+ *                      ground) when one approaches the ground: the velocity-level complementarity
+ *                      problem  Lambda_c >= 0, vz+_c >= 0, Lambda_c vz+_c = 0  (c in T), with the
+ *                      plastic (sticking) impact map b7_impact onto each candidate set S of T,
+ *                      solved by enumerating the <= 16 sets.
+ *   Mode selection     the acceleration-level complementarity problem over the corners that touch
+ *                      at rest (vz = 0):  N_c >= 0, az_c >= 0, N_c az_c = 0, solved by enumerating
+ *                      the <= 16 sets with b7_forward_dynamics.
+ * Ill-posed cases (rigid sticking contact has states with several solutions or none):
+ *   several  forces: the current mode if it is among them (nothing changes without need), else the
+ *            one with the most active corners (the most support: no corner left out that could
+ *            carry load), then the first in enumeration order (left before right, heel before toe).
+ *            Impact: the set with the most corners (plastic: everything that can stick sticks).
+ *   none     impact: sequential pull-free impacts at the same instant (each onto the set of
+ *            non-negative impulses that leaves the smallest approach velocity; each a projection
+ *            in the kinetic metric, so the energy never increases, and the sum of non-negative
+ *            impulses is non-negative) until no corner approaches the ground.
+ *            Forces: of the modes whose active corners all push (N >= 0), the one whose left-out
+ *            corners accelerate least into the ground. If one does, it touches down at once and is
+ *            handled as a touchdown; a cascade that does not end meets the guard of the integrator
+ *            (B7_MAX_CLOSE_EVENTS): nothing admissible exists in a sticking model there.
+ *   Every ill-posed case is reported in b7_event.policy (the FMU logs it as a warning).
+ * Reentrant, no globals, no allocation.
+ */
+#include "biped7_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#define VEL_TOL 1e-9        /* m/s: a touching corner slower than this rests on the ground */
+#define POS_TOL 1e-13       /* projection target after an event, as the integrator's */
+#define MAX_SEQ_IMPACTS 50
+
+static const int foot_index[2] = {0, 5};   /* q0, q5 */
+
+void b7_corners(const b7_model *m, const double X[B7_NX], const double *Xd, double z[B7_NCORNERS], double *vz)
+{
+    int f;
+    for (f = 0; f < 2; f++) {
+        double A[3 * B7_NX], c[3];
+        const double q = X[foot_index[f]], sq = sin(q), cq = cos(q);
+        const double ox[2] = {-m->p.lp, m->lp1}, oz = -m->p.hp;
+        int k;
+        b7_contact_rows(m, f, B7_FLAT, X, NULL, Xd ? A : NULL, NULL, c);
+        for (k = 0; k < 2; k++) {
+            z[2 * f + k] = c[1] + ox[k] * sq + oz * cq;
+            if (Xd) {
+                double va = 0;
+                int i;
+                for (i = 0; i < B7_NX; i++) va += A[B7_NX + i] * Xd[i];
+                vz[2 * f + k] = va + Xd[foot_index[f]] * (ox[k] * cq - oz * sq);
+            }
+        }
+    }
+}
+
+void b7_corner_forces(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
+                      const double F[3], double N[2])
+{
+    N[0] = N[1] = 0;
+    if (kind == B7_HEEL) N[0] = F[1];
+    else if (kind == B7_TOE) N[1] = F[1];
+    else if (kind == B7_FLAT) {
+        /* corners relative to the ankle: r = R(q) (ox, -hp); moment about the ankle of the corner
+         * forces: sum (r_x N - r_z fx) = My, sum N = Fz (the sole's two heights are equal when flat) */
+        const double q = X[foot_index[foot]], sq = sin(q), cq = cos(q), hp = m->p.hp;
+        const double hx = -m->p.lp * cq + hp * sq, tx = m->lp1 * cq + hp * sq;
+        const double rz = 0.5 * ((-m->p.lp * sq - hp * cq) + (m->lp1 * sq - hp * cq));
+        N[1] = (F[2] + rz * F[0] - hx * F[1]) / (tx - hx);
+        N[0] = F[1] - N[1];
+    }
+}
+
+void b7_event_indicators_F(const b7_model *m, const double X[B7_NX], const b7_contacts *ct,
+                           const double F[B7_MAXROWS], double g[B7_NCORNERS])
+{
+    int f;
+    int need_z = 0;
+    double z[B7_NCORNERS];
+    for (f = 0; f < 2; f++) if (ct->kind[f] != B7_FLAT) need_z = 1;
+    if (need_z) b7_corners(m, X, NULL, z, NULL);
+    for (f = 0; f < 2; f++) {
+        double N[2];
+        const b7_contact k = ct->kind[f];
+        b7_corner_forces(m, X, f, k, F + 3 * f, N);
+        g[2 * f] = (k == B7_FLAT || k == B7_HEEL) ? N[0] : z[2 * f];
+        g[2 * f + 1] = (k == B7_FLAT || k == B7_TOE) ? N[1] : z[2 * f + 1];
+    }
+}
+
+b7_status b7_event_indicators(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                              const double Gamma[B7_NU], const b7_contacts *ct, double g[B7_NCORNERS],
+                              char *reason, size_t n)
+{
+    b7_fd_result fd;
+    b7_status st = b7_forward_dynamics(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], &fd, reason, n);
+    if (st != B7_OK) return st;
+    b7_event_indicators_F(m, X, ct, fd.F, g);
+    return B7_OK;
+}
+
+const char *b7_policy_text(int policy)
+{
+    switch (policy) {
+    case B7_POLICY_FORCES_SEVERAL: return "several consistent contact modes: kept the current one, else took the one with the most active corners";
+    case B7_POLICY_FORCES_NONE: return "no consistent contact mode (sticking contact is ill-posed here): took the mode whose corners all push and whose free corners accelerate least into the ground";
+    case B7_POLICY_IMPACT_SEVERAL: return "several consistent impact sets: took the one with the most corners";
+    case B7_POLICY_IMPACT_NONE: return "no set of non-negative impulses (sticking impact is ill-posed here): applied sequential pull-free impacts at the same instant";
+    }
+    return "well posed";
+}
+
+/* ---- helpers over corner sets (4-bit masks, bit 2 foot + c) ------------------------------- */
+static b7_contact kind_of(int mask, int f)
+{
+    const int b = (mask >> (2 * f)) & 3;
+    return b == 3 ? B7_FLAT : b == 1 ? B7_HEEL : b == 2 ? B7_TOE : B7_NONE;
+}
+
+static int mask_of(const b7_contact kind[2])
+{
+    int f, mask = 0;
+    for (f = 0; f < 2; f++) {
+        const b7_contact k = kind[f];
+        if (k == B7_FLAT || k == B7_HEEL) mask |= 1 << (2 * f);
+        if (k == B7_FLAT || k == B7_TOE) mask |= 2 << (2 * f);
+    }
+    return mask;
+}
+
+static int popcount4(int m) { return (m & 1) + ((m >> 1) & 1) + ((m >> 2) & 1) + ((m >> 3) & 1); }
+
+/* normal quantities of all corners from a wrench layout (impulses or forces) */
+static void normals(const b7_model *m, const double X[B7_NX], int mask, const double F[B7_MAXROWS], double N[B7_NCORNERS])
+{
+    int f;
+    for (f = 0; f < 2; f++) b7_corner_forces(m, X, f, kind_of(mask, f), F + 3 * f, N + 2 * f);
+}
+
+/* vertical accelerations of the corners from X'' */
+static void corner_acc(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Xdd[B7_NX],
+                       double a[B7_NCORNERS])
+{
+    int f, k, i;
+    for (f = 0; f < 2; f++)
+        for (k = 0; k < 2; k++) {
+            double A[2 * B7_NX], ad[2], s = 0;
+            b7_contact_rows(m, f, k == 0 ? B7_HEEL : B7_TOE, X, Xd, A, ad, NULL);
+            for (i = 0; i < B7_NX; i++) s += A[B7_NX + i] * Xdd[i];
+            a[2 * f + k] = s + ad[1];
+        }
+}
+
+static double ekin(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX])
+{
+    b7_kinematics k;
+    b7_kinematics_eval(m, X, Xd, &k);
+    return k.Ekin;
+}
+
+/* The unilateral impact over the touching set T (see the file comment). Xd updated, impulses
+ * accumulated in imp, normal impulses in In; *mask_out the corners the impact made stick. */
+static b7_status unilateral_impact(const b7_model *m, const double X[B7_NX], double Xd[B7_NX], int T,
+                                   double imp[B7_MAXROWS], double In[B7_NCORNERS], int *mask_out,
+                                   int *policy, int *policy_corner, char *reason, size_t n)
+{
+    int S, best = -1, n_ok = 0, it, c;
+    double best_Xd[B7_NX], best_imp[B7_MAXROWS];
+    double vz[B7_NCORNERS], z[B7_NCORNERS];
+    for (S = 15; S >= 0; S--) {
+        double Xp[B7_NX], lam[B7_MAXROWS], L[B7_NCORNERS], scale = 0;
+        const b7_contact k[2] = {kind_of(S, 0), kind_of(S, 1)};
+        int ok = 1;
+        b7_status st;
+        if ((S & ~T) != 0) continue;
+        st = b7_impact(m, X, Xd, k[0], k[1], Xp, lam, reason, n);
+        if (st != B7_OK) continue;   /* a singular set is not a candidate */
+        normals(m, X, S, lam, L);
+        for (c = 0; c < B7_NCORNERS; c++) if (fabs(L[c]) > scale) scale = fabs(L[c]);
+        b7_corners(m, X, Xp, z, vz);
+        for (c = 0; c < B7_NCORNERS && ok; c++) {
+            if (!(T & (1 << c))) continue;
+            if (S & (1 << c)) { if (L[c] < -1e-9 * scale) ok = 0; }
+            else if (vz[c] < -VEL_TOL) ok = 0;
+        }
+        if (!ok) continue;
+        n_ok++;
+        if (best < 0 || popcount4(S) > popcount4(best)) {
+            best = S;
+            memcpy(best_Xd, Xp, sizeof best_Xd);
+            memcpy(best_imp, lam, sizeof best_imp);
+        }
+    }
+    if (best >= 0) {
+        if (n_ok > 1 && !*policy) *policy = B7_POLICY_IMPACT_SEVERAL;
+        memcpy(Xd, best_Xd, sizeof best_Xd);
+        for (c = 0; c < B7_MAXROWS; c++) imp[c] += best_imp[c];
+        normals(m, X, best, best_imp, In);
+        *mask_out = best;
+        return B7_OK;
+    }
+    /* none: sequential pull-free impacts */
+    *policy = B7_POLICY_IMPACT_NONE;
+    memset(In, 0, B7_NCORNERS * sizeof In[0]);
+    *mask_out = 0;
+    for (it = 0; it < MAX_SEQ_IMPACTS; it++) {
+        double worst_now = 0, best_worst = 0;
+        int chosen = -1;
+        b7_corners(m, X, Xd, z, vz);
+        for (c = 0; c < B7_NCORNERS; c++)
+            if ((T & (1 << c)) && vz[c] < worst_now) worst_now = vz[c];
+        if (worst_now >= -VEL_TOL) break;
+        for (S = 15; S > 0; S--) {
+            double Xp[B7_NX], lam[B7_MAXROWS], L[B7_NCORNERS], worst = 0, scale = 0;
+            const b7_contact k[2] = {kind_of(S, 0), kind_of(S, 1)};
+            int ok = 1;
+            if ((S & ~T) != 0) continue;
+            if (b7_impact(m, X, Xd, k[0], k[1], Xp, lam, reason, n) != B7_OK) continue;
+            normals(m, X, S, lam, L);
+            for (c = 0; c < B7_NCORNERS; c++) if (fabs(L[c]) > scale) scale = fabs(L[c]);
+            for (c = 0; c < B7_NCORNERS; c++) if ((S & (1 << c)) && L[c] < -1e-9 * scale) ok = 0;
+            if (!ok) continue;
+            b7_corners(m, X, Xp, z, vz);
+            for (c = 0; c < B7_NCORNERS; c++)
+                if ((T & (1 << c)) && !(S & (1 << c)) && vz[c] < worst) worst = vz[c];
+            if (chosen < 0 || worst > best_worst) {
+                chosen = S;
+                best_worst = worst;
+                memcpy(best_Xd, Xp, sizeof best_Xd);
+                memcpy(best_imp, lam, sizeof best_imp);
+            }
+        }
+        if (chosen < 0 || best_worst <= worst_now) break;   /* no progress: leave it to the events */
+        memcpy(Xd, best_Xd, sizeof best_Xd);
+        {
+            double L[B7_NCORNERS];
+            normals(m, X, chosen, best_imp, L);
+            for (c = 0; c < B7_NCORNERS; c++) {
+                In[c] += L[c];
+                if (L[c] < 0 && *policy_corner < 0) *policy_corner = c;
+            }
+        }
+        for (c = 0; c < B7_MAXROWS; c++) imp[c] += best_imp[c];
+        *mask_out |= chosen;
+    }
+    if (*policy_corner < 0) {
+        /* name the corner the sticking impact would have pulled: the approaching corner with the lowest velocity before */
+        *policy_corner = 0;
+    }
+    return B7_OK;
+}
+
+/* The mode selection over the candidate corners C (see the file comment). forced: corners whose
+ * lift-off triggered the event (a mode keeping them active is taken only if nothing else is
+ * consistent). */
+static b7_status select_mode(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                             const double Gamma[B7_NU], int C, int current, int forced, int *mask_out,
+                             int *policy, int *policy_corner, char *reason, size_t n)
+{
+    const double Ftol = 1e-10 * m->M * m->p.g, Atol = 1e-10 * m->p.g;
+    int S, best = -1, n_ok = 0, fb = -1, fb_corner = -1, c;
+    double fb_worst = -INFINITY;
+    b7_status last = B7_OK;
+    char why[B7_REASON_LEN];
+    for (S = 15; S >= 0; S--) {
+        b7_fd_result fd;
+        double N[B7_NCORNERS], a[B7_NCORNERS], worst = 0;
+        int ok = 1, pull_free = 1, worst_c = -1;
+        b7_status st;
+        if ((S & ~C) != 0) continue;
+        st = b7_forward_dynamics(m, X, Xd, Gamma, kind_of(S, 0), kind_of(S, 1), &fd, why, sizeof why);
+        if (st != B7_OK) { last = st; continue; }
+        normals(m, X, S, fd.F, N);
+        corner_acc(m, X, Xd, fd.Xdd, a);
+        for (c = 0; c < B7_NCORNERS; c++) {
+            if (!(C & (1 << c))) continue;
+            if (S & (1 << c)) {
+                if (N[c] < -Ftol || ((forced & (1 << c)) && N[c] <= 0)) ok = 0;
+                if (N[c] < -Ftol) pull_free = 0;
+            } else if (a[c] < -Atol) {
+                ok = 0;
+                if (a[c] < worst) { worst = a[c]; worst_c = c; }
+            }
+        }
+        if (ok && (S & forced)) ok = 0, pull_free = 0;   /* keeping a corner whose lift-off triggered */
+        if (ok) {
+            n_ok++;
+            if (best < 0 || (S == current && !forced) ||
+                (best != current && popcount4(S) > popcount4(best)))
+                best = S;
+        } else if (pull_free && worst > fb_worst) {
+            fb = S;
+            fb_worst = worst;
+            fb_corner = worst_c;
+        }
+    }
+    if (best >= 0) {
+        if (n_ok > 1 && !*policy) *policy = B7_POLICY_FORCES_SEVERAL;
+        *mask_out = best;
+        return B7_OK;
+    }
+    if (fb >= 0) {
+        *policy = B7_POLICY_FORCES_NONE;
+        *policy_corner = fb_corner;
+        *mask_out = fb;
+        return B7_OK;
+    }
+    if (last != B7_OK) b7_reason(reason, n, "no contact mode can be evaluated: %s", why);
+    else b7_reason(reason, n, "no contact mode without a pulling corner exists");
+    return last != B7_OK ? last : B7_ERR_CONTACT;
+}
+
+b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], double Xd[B7_NX],
+                             const double Gamma[B7_NU], b7_contacts *ct, b7_event *ev_out,
+                             char *reason, size_t n)
+{
+    double z[B7_NCORNERS], vz[B7_NCORNERS], Xw[B7_NX], Xdw[B7_NX];
+    b7_contacts w = *ct;
+    b7_event ev;
+    int c, f, T = 0, approaching = 0, C = 0, mask, impact_mask = 0, forced = 0;
+    const int current = mask_of(ct->kind);
+    b7_status st;
+    memset(&ev, 0, sizeof ev);
+    ev.t = t;
+    ev.policy_corner = -1;
+    ev.before[0] = ct->kind[0];
+    ev.before[1] = ct->kind[1];
+    memcpy(Xw, X, sizeof Xw);
+    memcpy(Xdw, Xd, sizeof Xdw);
+    ev.Ekin_before = ekin(m, Xw, Xdw);
+    b7_corners(m, Xw, Xdw, z, vz);
+    for (c = 0; c < B7_NCORNERS; c++) {
+        if ((current & (1 << c)) || z[c] <= B7_TOUCH_TOL) T |= 1 << c;
+        if ((T & (1 << c)) && !(current & (1 << c)) && vz[c] < -VEL_TOL) approaching = 1;
+    }
+    /* an active corner whose force has turned negative is the trigger of a lift-off */
+    {
+        b7_fd_result fd;
+        st = b7_forward_dynamics(m, Xw, Xdw, Gamma, ct->kind[0], ct->kind[1], &fd, reason, n);
+        if (st != B7_OK) return st;
+        if (!approaching) {
+            double N[B7_NCORNERS];
+            normals(m, Xw, current, fd.F, N);
+            for (c = 0; c < B7_NCORNERS; c++) if ((current & (1 << c)) && N[c] < 0) forced |= 1 << c;
+        }
+    }
+    if (approaching) {
+        st = unilateral_impact(m, Xw, Xdw, T, ev.impulse, ev.impulse_n, &impact_mask, &ev.policy,
+                               &ev.policy_corner, reason, n);
+        if (st != B7_OK) return st;
+        ev.impact = 1;
+    }
+    b7_corners(m, Xw, Xdw, z, vz);
+    for (c = 0; c < B7_NCORNERS; c++)
+        if ((T & (1 << c)) && fabs(vz[c]) <= VEL_TOL) C |= 1 << c;
+    {
+        int pol = 0, pc = -1;
+        st = select_mode(m, Xw, Xdw, Gamma, C, current & C, forced, &mask, &pol, &pc, reason, n);
+        if (st != B7_OK) return st;
+        if (pol && (pol == B7_POLICY_FORCES_NONE || !ev.policy)) { ev.policy = pol; ev.policy_corner = pc; }
+    }
+    (void)impact_mask;
+    for (f = 0; f < 2; f++) {
+        const b7_contact k = kind_of(mask, f);
+        if (k != w.kind[f]) {
+            double cc[3];
+            b7_contact_rows(m, f, k == B7_NONE ? B7_FLAT : k, Xw, NULL, NULL, NULL, cc);
+            w.kind[f] = k;
+            w.anchor_x[f] = k == B7_NONE ? 0 : cc[0];
+        }
+    }
+    for (c = 0; c < B7_NCORNERS; c++) {
+        const int was = (current >> c) & 1, is = (mask >> c) & 1;
+        ev.what[c] = is && !was ? B7_EV_TOUCHDOWN : was && !is ? B7_EV_LIFTOFF : B7_EV_NONE;
+    }
+    if (w.kind[0] != B7_NONE || w.kind[1] != B7_NONE) {
+        st = b7_project_position(m, Xw, &w, POS_TOL, reason, n);
+        if (st == B7_OK) st = b7_impact(m, Xw, Xdw, w.kind[0], w.kind[1], Xdw, NULL, reason, n);
+        if (st != B7_OK) return st;
+    }
+    ev.after[0] = w.kind[0];
+    ev.after[1] = w.kind[1];
+    ev.Ekin_after = ekin(m, Xw, Xdw);
+    memcpy(X, Xw, sizeof Xw);
+    memcpy(Xd, Xdw, sizeof Xdw);
+    *ct = w;
+    if (ev_out) *ev_out = ev;
+    return B7_OK;
+}
