@@ -234,7 +234,7 @@ static void dense(const double *y, const dp_work *K, double h, double theta, dou
 
 /* min over the indicators of mask at the dense state of theta */
 static b7_status ind_at(const b7_model *m, const b7_sim *w, const double *y, const dp_work *K, double h, double theta,
-                        int mask, double *val, double g[B7_NCORNERS], char *reason, size_t n)
+                        int mask, const double thr[B7_NCORNERS], double *val, double g[B7_NCORNERS], char *reason, size_t n)
 {
     double yt[NY];
     int c;
@@ -243,8 +243,16 @@ static b7_status ind_at(const b7_model *m, const b7_sim *w, const double *y, con
     st = b7_event_indicators(m, yt, yt + B7_NX, w->Gamma, &w->ct, g, reason, n);
     if (st != B7_OK) return st;
     *val = INFINITY;
-    for (c = 0; c < B7_NCORNERS; c++) if ((mask & (1 << c)) && g[c] < *val) *val = g[c];
+    for (c = 0; c < B7_NCORNERS; c++) {
+        g[c] -= thr[c];
+        if ((mask & (1 << c)) && g[c] < *val) *val = g[c];
+    }
     return B7_OK;
+}
+
+static int corner_active(b7_contact k, int c)
+{
+    return k == B7_FLAT || (c == 0 && k == B7_HEEL) || (c == 1 && k == B7_TOE);
 }
 
 static const char *const side_name[2] = {"left", "right"};
@@ -323,14 +331,21 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         }
         if (err <= 1 || tiny) {
             if (autoc) {
-                double g1[B7_NCORNERS];
+                double g1[B7_NCORNERS], thr[B7_NCORNERS];
                 int c, cross = 0;
                 b7_event_indicators_F(m, K.y5, &w.ct, K.F7, g1);
-                for (c = 0; c < B7_NCORNERS; c++) if (g1[c] < 0) cross |= 1 << c;
+                /* A free corner that starts on the ground (just released, z ~ 0) touches down when
+                 * it goes below -B7_TOUCH_TOL: round-off of the release does not make an event. */
+                for (c = 0; c < B7_NCORNERS; c++) {
+                    thr[c] = (!corner_active(w.ct.kind[c / 2], c % 2) && g0[c] <= 0) ? -B7_TOUCH_TOL : 0;
+                    g0[c] -= thr[c];
+                    g1[c] -= thr[c];
+                    if (g1[c] < 0) cross |= 1 << c;
+                }
                 if (cross) {
                     /* locate the first crossing on the dense output: Illinois on min_c g_c(theta) */
                     double ta = 0, tb = 1, fa = INFINITY, fb, gb[B7_NCORNERS], yb[NY], tev;
-                    int it, side = 0, trig = -1, started = 0;
+                    int it, side = 0, trig = -1, started = 0, trig_was_active;
                     b7_event ev;
                     for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g0[c] < fa) fa = g0[c];
                     fb = INFINITY;
@@ -341,7 +356,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                         double tm, fm, gm[B7_NCORNERS];
                         tm = (ta * fb - tb * fa) / (fb - fa);
                         if (!(tm > ta && tm < tb)) tm = 0.5 * (ta + tb);
-                        if ((st = ind_at(m, &w, y, &K, h, tm, cross, &fm, gm, reason, n)) != B7_OK) goto fail;
+                        if ((st = ind_at(m, &w, y, &K, h, tm, cross, thr, &fm, gm, reason, n)) != B7_OK) goto fail;
                         if (fm < 0) {
                             tb = tm; fb = fm; memcpy(gb, gm, sizeof gb);
                             if (side == -1) fa *= 0.5;
@@ -354,7 +369,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                         /* the bracket may shrink from one side only: bisect once in a while */
                         if (it % 8 == 7 && (tb - ta) * h > o->event_tol) {
                             tm = 0.5 * (ta + tb);
-                            if ((st = ind_at(m, &w, y, &K, h, tm, cross, &fm, gm, reason, n)) != B7_OK) goto fail;
+                            if ((st = ind_at(m, &w, y, &K, h, tm, cross, thr, &fm, gm, reason, n)) != B7_OK) goto fail;
                             if (fm < 0) { tb = tm; fb = fm; memcpy(gb, gm, sizeof gb); }
                             else { ta = tm; fa = fm; }
                             side = 0;
@@ -374,6 +389,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                         if (st != B7_OK) goto fail;
                     }
                     w.t = tev;
+                    trig_was_active = corner_active(w.ct.kind[trig / 2], trig % 2);
                     st = b7_contact_resolve(m, tev, w.X, w.Xd, w.Gamma, &w.ct, &ev, reason, n);
                     if (st != B7_OK) goto fail;
                     n_events++;
@@ -392,8 +408,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                                   shortest_num(tev).s, many ? n_events : n_close,
                                   many ? "in one communication step" : "each within 10 event_tolerance of the previous",
                                   side_name[trig / 2], corner_name[trig % 2],
-                                  (w.ct.kind[trig / 2] == B7_FLAT || w.ct.kind[trig / 2] == (trig % 2 ? B7_TOE : B7_HEEL))
-                                      ? "touched down" : "lifted off",
+                                  trig_was_active ? "lifted off (normal force 0)" : "touched down",
                                   b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]), b7_policy_text(ev.policy),
                                   many ? "B7_MAX_EVENTS_PER_CALL" : "B7_MAX_CLOSE_EVENTS",
                                   many ? B7_MAX_EVENTS_PER_CALL : B7_MAX_CLOSE_EVENTS,
@@ -406,7 +421,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                     w.n_steps++;
                     continue;
                 }
-                memcpy(g0, g1, sizeof g0);
+                for (c = 0; c < B7_NCORNERS; c++) g0[c] = g1[c] + thr[c];
             }
             {
                 double Xn[B7_NX], Xdn[B7_NX];
