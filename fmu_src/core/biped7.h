@@ -175,7 +175,7 @@ typedef struct {
  * B7_MAX_CLOSE_EVENTS consecutive events each closer than 10 event_tol to the previous one (a
  * cascade that does not end): both are an error naming foot, corner, time and count. */
 #define B7_MAX_STEPS_PER_CALL 200000L
-#define B7_MAX_EVENTS_PER_CALL 100
+#define B7_MAX_EVENTS_PER_CALL 1000
 #define B7_MAX_CLOSE_EVENTS 8
 #define B7_MIN_MAX_STEP 1e-9    /* smallest solver_max_step accepted, s */
 void b7_sim_options_default(b7_sim_options *o);

@@ -294,7 +294,7 @@ static b7_status select_mode(const b7_model *m, const double X[B7_NX], const dou
                 if (a[c] < worst) { worst = a[c]; worst_c = c; }
             }
         }
-        if (ok && (S & forced)) ok = 0, pull_free = 0;   /* keeping a corner whose lift-off triggered */
+        if (S & forced) ok = 0, pull_free = 0;   /* keeping a corner whose force turned negative */
         if (ok) {
             n_ok++;
             if (best < 0 || (S == current && !forced) ||
