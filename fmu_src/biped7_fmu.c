@@ -275,7 +275,7 @@ static fmi2Status update_outputs(fmu_instance *inst, char *why, size_t n)
         }
         memcpy(s.Gamma, d->sim.Gamma, sizeof s.Gamma);
         if (d->o.contact_auto &&
-            b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, NULL, reason, sizeof reason) != B7_OK) {
+            b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, 0, NULL, reason, sizeof reason) != B7_OK) {
             snprintf(why, n, "outputs of the start values: contact_auto: %s", reason);
             return fmi2Error;
         }
@@ -315,7 +315,7 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
     memcpy(s.Gamma, d->sim.Gamma, sizeof s.Gamma);   /* b7_sim_init starts with zero torques */
     if (d->o.contact_auto) {
         /* the initial mode selection again, with the torques that will act */
-        st = b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, NULL, reason, sizeof reason);
+        st = b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, 0, NULL, reason, sizeof reason);
         if (st != B7_OK)
             return fail(inst, "fmi2ExitInitializationMode: contact_auto: no initial contact mode: %s", reason);
         if (s.ct.kind[0] != (b7_contact)d->contact[0] || s.ct.kind[1] != (b7_contact)d->contact[1])

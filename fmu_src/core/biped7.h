@@ -174,7 +174,7 @@ typedef struct {
  * refused up front. At most B7_MAX_EVENTS_PER_CALL contact events per call, and at most
  * B7_MAX_CLOSE_EVENTS consecutive events each closer than 10 event_tol to the previous one (a
  * cascade that does not end): both are an error naming foot, corner, time and count. */
-#define B7_MAX_STEPS_PER_CALL 200000L
+#define B7_MAX_STEPS_PER_CALL 100000L
 #define B7_MAX_EVENTS_PER_CALL 1000
 #define B7_MAX_CLOSE_EVENTS 8
 #define B7_MIN_MAX_STEP 1e-9    /* smallest solver_max_step accepted, s */
@@ -269,9 +269,12 @@ const char *b7_policy_text(int policy);
 /* At an event (or at the start): the unilateral plastic impact on the touching corners (if any
  * approaches the ground), then the new consistent mode (the complementarity problem of the
  * normal forces, by enumeration), the new corners anchored where they touch, X and Xd projected
- * onto the new mode. ct, X, Xd updated in place; ev (may be NULL) says what happened. */
+ * onto the new mode. trigger: mask (bit 2 foot + c) of the indicators whose crossing located
+ * this event (0 at the start): a triggered free corner touches, a triggered active corner's
+ * force counts as negative (the state is at the crossing, where its sign is round-off).
+ * ct, X, Xd updated in place; ev (may be NULL) says what happened. */
 b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], double Xd[B7_NX],
-                             const double Gamma[B7_NU], b7_contacts *ct, b7_event *ev,
+                             const double Gamma[B7_NU], b7_contacts *ct, int trigger, b7_event *ev,
                              char *reason, size_t reason_len);
 
 /* The events of one b7_sim_step_events call (in time order; n_lost counts those beyond cap). */

@@ -323,7 +323,7 @@ static b7_status select_mode(const b7_model *m, const double X[B7_NX], const dou
 }
 
 b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], double Xd[B7_NX],
-                             const double Gamma[B7_NU], b7_contacts *ct, b7_event *ev_out,
+                             const double Gamma[B7_NU], b7_contacts *ct, int trigger, b7_event *ev_out,
                              char *reason, size_t n)
 {
     double z[B7_NCORNERS], vz[B7_NCORNERS], Xw[B7_NX], Xdw[B7_NX];
@@ -342,7 +342,7 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
     ev.Ekin_before = ekin(m, Xw, Xdw);
     b7_corners(m, Xw, Xdw, z, vz);
     for (c = 0; c < B7_NCORNERS; c++) {
-        if ((current & (1 << c)) || z[c] <= B7_TOUCH_TOL) T |= 1 << c;
+        if ((current & (1 << c)) || z[c] <= B7_TOUCH_TOL || (trigger & (1 << c))) T |= 1 << c;
         if ((T & (1 << c)) && !(current & (1 << c)) && vz[c] < -VEL_TOL) approaching = 1;
     }
     /* an active corner whose force has turned negative is the trigger of a lift-off */
@@ -353,7 +353,8 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
         if (!approaching) {
             double N[B7_NCORNERS];
             normals(m, Xw, current, fd.F, N);
-            for (c = 0; c < B7_NCORNERS; c++) if ((current & (1 << c)) && N[c] < 0) forced |= 1 << c;
+            for (c = 0; c < B7_NCORNERS; c++)
+                if ((current & (1 << c)) && (N[c] < 0 || (trigger & (1 << c)))) forced |= 1 << c;
         }
     }
     if (approaching) {

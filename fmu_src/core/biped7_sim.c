@@ -110,7 +110,7 @@ b7_status b7_sim_init(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
                           b7_contact_name(w.ct.kind[c / 2]), o->ground_tol);
                 return B7_ERR_CONTACT;
             }
-        st = b7_contact_resolve(m, t0, w.X, w.Xd, w.Gamma, &w.ct, NULL, reason, n);
+        st = b7_contact_resolve(m, t0, w.X, w.Xd, w.Gamma, &w.ct, 0, NULL, reason, n);
         if (st != B7_OK) return st;
         for (i = 0; i < B7_NX; i++) if (fabs(w.X[i] - X[i]) > corr) corr = fabs(w.X[i] - X[i]);
     }
@@ -274,6 +274,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
     double y[NY], h, hprop, g0[B7_NCORNERS];
     long guard = 0;
     int i, n_events = 0, n_close = 0;
+    double last_t = -INFINITY;
     dp_work K;
     b7_status st = b7_sim_options_check(o, reason, n);
     if (st != B7_OK) return st;
@@ -345,7 +346,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                 if (cross) {
                     /* locate the first crossing on the dense output: Illinois on min_c g_c(theta) */
                     double ta = 0, tb = 1, fa = INFINITY, fb, gb[B7_NCORNERS], yb[NY], tev;
-                    int it, side = 0, trig = -1, started = 0, trig_was_active;
+                    int it, side = 0, trig = -1, started = 0, trig_was_active, changed;
                     b7_event ev;
                     for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g0[c] < fa) fa = g0[c];
                     fb = INFINITY;
@@ -390,14 +391,23 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                     }
                     w.t = tev;
                     trig_was_active = corner_active(w.ct.kind[trig / 2], trig % 2);
-                    st = b7_contact_resolve(m, tev, w.X, w.Xd, w.Gamma, &w.ct, &ev, reason, n);
+                    {
+                        /* the indicators that crossed at tb (the trigger of this event) */
+                        int trigger = 0;
+                        for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && gb[c] < 0) trigger |= 1 << c;
+                        st = b7_contact_resolve(m, tev, w.X, w.Xd, w.Gamma, &w.ct, trigger, &ev, reason, n);
+                    }
                     if (st != B7_OK) goto fail;
                     n_events++;
-                    n_close = (w.event_count > 0 && tev - w.last_event_time <= 10 * o->event_tol) ? n_close + 1 : 1;
-                    w.event_count++;
-                    w.last_event_time = tev;
+                    n_close = (tev - last_t <= 10 * o->event_tol) ? n_close + 1 : 1;
+                    last_t = tev;
+                    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1];
+                    if (changed) {
+                        w.event_count++;
+                        w.last_event_time = tev;
+                    }
                     if (ev.impact) memcpy(w.impulse, ev.impulse, sizeof w.impulse);
-                    if (log) {
+                    if (log && changed) {
                         if (log->n < (int)(sizeof log->ev / sizeof log->ev[0])) log->ev[log->n++] = ev;
                         else log->n_lost++;
                     }

@@ -158,7 +158,7 @@ def _load():
         "b7_corners": (None, [P(_Model), dp, dp, dp, dp]),
         "b7_corner_forces": (None, [P(_Model), dp, C.c_int, C.c_int, dp, dp]),
         "b7_event_indicators": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), dp, R, sz]),
-        "b7_contact_resolve": (C.c_int, [P(_Model), C.c_double, dp, dp, dp, P(_Contacts), P(_Event), R, sz]),
+        "b7_contact_resolve": (C.c_int, [P(_Model), C.c_double, dp, dp, dp, P(_Contacts), C.c_int, P(_Event), R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -441,13 +441,14 @@ class Simulator:
             self.opts.contact_auto = 1
             self.resolve()
 
-    def resolve(self):
-        """The contact mode selection (and impact) at the current state, as at an event."""
+    def resolve(self, trigger=0):
+        """The contact mode selection (and impact) at the current state, as at an event (trigger: the
+        mask of the indicators that crossed, bit 2 foot + corner)."""
         ev = _Event()
         X, Xd = np.array(self._s.X), np.array(self._s.Xd)
         G = np.array(self._s.Gamma)
         self.core._call(self.core._lib.b7_contact_resolve, C.c_double(self._s.t), _ptr(X), _ptr(Xd), _ptr(G),
-                        C.byref(self._s.ct), C.byref(ev))
+                        C.byref(self._s.ct), C.c_int(trigger), C.byref(ev))
         self._s.X[:] = X
         self._s.Xd[:] = Xd
         return ev
