@@ -352,6 +352,7 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
     d->contact_initial[0] = d->contact[0];
     d->contact_initial[1] = d->contact[1];
     d->friction_reported[0] = d->friction_reported[1] = 0;
+    d->policy_reported = 0;
     memset(d->impulse, 0, sizeof d->impulse);
     d->redundant_reported = 0;
     d->outputs_stale = 1;
@@ -428,7 +429,7 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
 {
     static const char *const foot[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
     fmi2Status status = fmi2OK;
-    int i, c;
+    int i, c, ill = 0;
     for (i = 0; i < log->n; i++) {
         const b7_event *e = &log->ev[i];
         for (c = 0; c < B7_NCORNERS; c++) {
@@ -444,8 +445,10 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
                     kind_name(e->after[f]), kind_name(e->before[0]), kind_name(e->after[0]), kind_name(e->before[1]),
                     kind_name(e->after[1]), e->Ekin_before, e->Ekin_after);
         }
-        if (e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) {
+        if (e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) ill = 1;
+        if ((e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) && !inst->data.policy_reported) {
             const int pc = e->policy_corner >= 0 ? e->policy_corner : 0;
+            inst->data.policy_reported = 1;
             fmu_log(inst, fmi2Warning, "logStatusWarning", "t = %s: contact_auto, %s %s: %s (mode now left %s, right %s)",
                     shortest_num(e->t).s, foot[pc / 2], corner[pc % 2], b7_policy_text(e->policy),
                     kind_name(e->after[0]), kind_name(e->after[1]));
@@ -454,8 +457,12 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
             fmu_log(inst, fmi2OK, "logEvents", "t = %s: contact_auto: %s", shortest_num(e->t).s, b7_policy_text(e->policy));
         }
     }
-    if (log->n_lost)
+    if (log->n_lost) {
         fmu_log(inst, fmi2OK, "logEvents", "%d more events in this step not logged", log->n_lost);
+        ill = ill || inst->data.policy_reported;
+    }
+    /* a stretch of ill-posed events is warned once: until a communication step without one */
+    if (!ill) inst->data.policy_reported = 0;
     return status;
 }
 

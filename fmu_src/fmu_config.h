@@ -40,6 +40,7 @@ typedef struct {
     int event_count;                /* sim.event_count as an FMI Integer */
     int contact_initial[2];         /* contact_left/right at initialisation (changing them later is an error) */
     int friction_reported[2];       /* the current stretch of |Fx| > mu Fz of each foot was logged */
+    int policy_reported;            /* the current stretch of ill-posed contact events was warned */
 } fmu_model_data;
 
 #endif

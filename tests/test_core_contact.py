@@ -5,6 +5,7 @@ against an independent root finding on the bilateral dynamics (scipy DOP853 with
 the core's forward dynamics, the corner forces from the statics of the sole written here), a hybrid
 reference for one drop of each knee, and the cascade guard."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -235,21 +236,45 @@ def test_drop_heel_first_against_a_scipy_hybrid_reference(knee):
     assert CORNERS[c2] in {(e["foot"], e["corner"]) for e in second}
 
 
-# ---- the cascade guard ----------------------------------------------------------------------------
-def test_cascade_guard_names_foot_corner_time_and_count():
-    """With passive joints a heel-first drop soon reaches a state where the sticking contact has
-    no admissible continuation; the step ends with the documented error instead of hanging."""
-    core = Core("RK")
-    X, Xd = dropped(core, 0.01, 0.05)
+# ---- ill-posed cases: the policy, and the guard -------------------------------------------------
+@pytest.mark.parametrize("knee,h", [("CK", 0.05), ("RK", 0.01)])
+def test_passive_heel_first_drop_policy_no_pull_no_penetration_no_energy_gain(knee, h):
+    """With passive joints the foot whips toe-down after the heel strike and the case soon becomes
+    ill-posed for sticking contact (no consistent mode, no set of non-negative sticking impulses):
+    the policy (frictionless impact of the landing corner, release of a corner that would pull)
+    runs on for 0.4 s with no pulling corner, no corner more than a few nm below the ground, and no
+    event that adds kinetic energy beyond the nm position corrections (1e-6 relative)."""
+    core = Core(knee)
+    X, Xd = dropped(core, h, 0.05)
+    sim = core.simulator(X, Xd, "none", "none", contact_auto=True)
+    for _ in range(400):
+        sim.step(1e-3)
+        o = sim.outputs()
+        N = corner_normals(core, sim.X, sim.modes, o["F"])
+        assert all(N[c] >= -1e-9 for c in range(4) if active(sim.modes, c)), (sim.t, sim.modes, N)
+        assert heights(core, sim.X).min() >= -1e-8
+    policies = [e["policy"] for e in sim.events]
+    print(knee, h, len(sim.events), "events; policy codes used", sorted(set(policies)))
+    assert 4 in policies                      # B7_POLICY_IMPACT_NONE was needed
+    for e in sim.events:
+        assert e["impulse"] >= 0
+        assert e["Ekin_after"] <= e["Ekin_before"] * (1 + 1e-6) + 1e-9
+
+
+def test_event_guard_names_the_limit_foot_corner_and_time():
+    """A chattering stretch (the CK robot lying on its feet after a passive drop: ~16 events per ms)
+    in one 0.1 s communication step exceeds B7_MAX_EVENTS_PER_CALL: the documented error, no hang."""
+    core = Core("CK")
+    X, Xd = dropped(core, 0.05, 0.05)
     sim = core.simulator(X, Xd, "none", "none", contact_auto=True)
     with pytest.raises(CoreError) as err:
-        run(sim, 0.3, 1e-3)
+        for _ in range(10):
+            sim.step(0.1)
     msg = str(err.value)
     print(msg)
-    assert "contact event cascade at t = " in msg and "B7_MAX_CLOSE_EVENTS = 8" in msg
-    assert any(f"the {f} {c}" in msg for f, c in CORNERS)
-    for e in sim.events:
-        assert e["impulse"] >= 0 and e["Ekin_after"] <= e["Ekin_before"] * (1 + 1e-12)
+    assert re.search(r"contact event cascade at t = \S+: 1001 events in one communication step \(the (left|right) "
+                     r"(heel|toe) (touched down|lifted off)", msg)
+    assert "B7_MAX_EVENTS_PER_CALL = 1000" in msg and "shorter communication steps" in msg
 
 
 def test_options_are_checked():

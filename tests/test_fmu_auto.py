@@ -202,19 +202,37 @@ def test_friction_exceeded_is_flagged_and_warned_once():
 
 
 def test_cascade_is_an_error_naming_foot_corner_time_and_count():
-    core = S.core("RK")
+    core = S.core("CK")
     X, Xd = core.default_state()
     X[0] = X[5] = 0.05
     z, _ = core.corners(X)
-    s = auto_slave(start={"zH": X[8] + 0.01 - z.min(), "q0": 0.05, "q5": 0.05},
+    s = auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
                    contact_left="none", contact_right="none")
     with pytest.raises(FMICallException):
-        for _ in range(300):
-            s.step()
+        for _ in range(10):
+            s.step(0.1)
     msg = s.errors()[-1]
     print(msg)
-    assert re.search(r"contact event cascade at t = \S+: 9 events .*the (left|right) (heel|toe)", msg)
-    assert "B7_MAX_CLOSE_EVENTS = 8" in msg
+    assert re.search(r"contact event cascade at t = \S+: 1001 events in one communication step \(the (left|right) "
+                     r"(heel|toe)", msg)
+    assert "B7_MAX_EVENTS_PER_CALL = 1000" in msg
+    s.free()
+
+
+def test_ill_posed_policy_is_warned_once_per_stretch():
+    core = S.core("CK")
+    X, Xd = core.default_state()
+    X[0] = X[5] = 0.05
+    z, _ = core.corners(X)
+    s = auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
+                   contact_left="none", contact_right="none")
+    for _ in range(200):
+        s.step()
+    w = [m for m in s.warnings() if "frictionless impact" in m]
+    n_events = s.get("event_count")
+    print(len(w), "warnings for", n_events, "events;", w[0])
+    assert w and re.match(r"t = \S+: contact_auto, (left|right) (heel|toe): no set of non-negative", w[0])
+    assert len(w) < n_events / 10
     s.free()
 
 

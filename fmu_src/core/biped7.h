@@ -280,7 +280,7 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
 /* The events of one b7_sim_step_events call (in time order; n_lost counts those beyond cap). */
 typedef struct {
     int n, n_lost;
-    b7_event ev[16];
+    b7_event ev[64];
 } b7_event_log;
 /* b7_sim_step with the events recorded (log may be NULL). b7_sim_step = this with NULL. */
 b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options *o, double h,

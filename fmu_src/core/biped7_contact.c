@@ -41,7 +41,6 @@
 
 #define VEL_TOL 1e-9        /* m/s: a touching corner slower than this rests on the ground */
 #define POS_TOL 1e-13       /* projection target after an event, as the integrator's */
-#define MAX_SEQ_IMPACTS 50
 
 static const int foot_index[2] = {0, 5};   /* q0, q5 */
 
@@ -117,7 +116,7 @@ const char *b7_policy_text(int policy)
     case B7_POLICY_FORCES_SEVERAL: return "several consistent contact modes: kept the current one, else took the one with the most active corners";
     case B7_POLICY_FORCES_NONE: return "no consistent contact mode (sticking contact is ill-posed here): took the mode whose corners all push and whose free corners accelerate least into the ground";
     case B7_POLICY_IMPACT_SEVERAL: return "several consistent impact sets: took the one with the most corners";
-    case B7_POLICY_IMPACT_NONE: return "no set of non-negative impulses (sticking impact is ill-posed here): applied sequential pull-free impacts at the same instant";
+    case B7_POLICY_IMPACT_NONE: return "no set of non-negative sticking impulses (sticking impact is ill-posed here): the landing corner took a frictionless impact (normal impulse only) and slides free of the ground";
     }
     return "well posed";
 }
@@ -170,9 +169,94 @@ static double ekin(const b7_model *m, const double X[B7_NX], const double Xd[B7_
     return k.Ekin;
 }
 
+/* Impact with rows chosen per corner: every corner of S gets its normal (z) row, the corners of S
+ * not in `slide` also their tangential (x) row (sticking); enumerated over S of T, consistent when
+ * the normal impulses of S are >= 0 and the corners of T outside S leave with vz >= 0. A
+ * frictionless (all sliding) impact always has a solution: its complementarity matrix is positive
+ * semidefinite (Gauss's principle at the velocity level). Own KKT solve: the rows differ from the
+ * contact kinds of b7_impact. */
+static b7_status slide_impact(const b7_model *m, const double X[B7_NX], double Xd[B7_NX], int T, int slide,
+                              double imp[B7_MAXROWS], double In[B7_NCORNERS], int *mask_out)
+{
+    double D[81], L[81], Ycz[B7_NCORNERS][B7_NX], Ycx[B7_NCORNERS][B7_NX], bz[B7_NCORNERS], bx[B7_NCORNERS];
+    int c, i, S;
+    b7_dynamics_terms(m, X, NULL, D, NULL, NULL);
+    if (!b7_chol9(D, L)) return B7_ERR_SINGULAR;
+    for (c = 0; c < B7_NCORNERS; c++) {
+        double A[2 * B7_NX];
+        b7_contact_rows(m, c / 2, c % 2 ? B7_TOE : B7_HEEL, X, NULL, A, NULL, NULL);
+        bx[c] = bz[c] = 0;
+        for (i = 0; i < B7_NX; i++) { bx[c] += A[i] * Xd[i]; bz[c] += A[B7_NX + i] * Xd[i]; }
+        memcpy(Ycx[c], A, sizeof Ycx[c]);
+        memcpy(Ycz[c], A + B7_NX, sizeof Ycz[c]);
+        b7_chol9_solve_L(L, Ycx[c]);
+        b7_chol9_solve_L(L, Ycz[c]);
+    }
+    for (S = 15; S > 0; S--) {
+        const double *Y[8];
+        double W[8][9], lam[8], dv[B7_NX], vz[B7_NCORNERS], scale = 0;
+        int nr = 0, cz[8], isz[8], r, k, j, ok = 1;
+        if ((S & ~T) != 0) continue;
+        for (c = 0; c < B7_NCORNERS; c++) {
+            if (!(S & (1 << c))) continue;
+            Y[nr] = Ycz[c]; W[nr][8] = -bz[c]; cz[nr] = c; isz[nr] = 1; nr++;
+            if (!(slide & (1 << c))) { Y[nr] = Ycx[c]; W[nr][8] = -bx[c]; cz[nr] = c; isz[nr] = 0; nr++; }
+        }
+        for (r = 0; r < nr; r++)
+            for (k = 0; k < nr; k++) {
+                double sum = 0;
+                for (i = 0; i < B7_NX; i++) sum += Y[r][i] * Y[k][i];
+                W[r][k] = sum;
+            }
+        /* Gaussian elimination with partial pivoting on [W | rhs] */
+        for (k = 0; k < nr && ok; k++) {
+            int piv = k;
+            for (r = k + 1; r < nr; r++) if (fabs(W[r][k]) > fabs(W[piv][k])) piv = r;
+            if (!(fabs(W[piv][k]) > 1e-14 * (1 + fabs(W[0][0])))) { ok = 0; break; }
+            if (piv != k) for (j = 0; j < nr; j++) { double tmp = W[k][j]; W[k][j] = W[piv][j]; W[piv][j] = tmp; }
+            if (piv != k) { double tmp = W[k][8]; W[k][8] = W[piv][8]; W[piv][8] = tmp; }
+            for (r = k + 1; r < nr; r++) {
+                const double f = W[r][k] / W[k][k];
+                for (j = k; j < nr; j++) W[r][j] -= f * W[k][j];
+                W[r][8] -= f * W[k][8];
+            }
+        }
+        if (!ok) continue;
+        for (k = nr - 1; k >= 0; k--) {
+            double sum = W[k][8];
+            for (j = k + 1; j < nr; j++) sum -= W[k][j] * lam[j];
+            lam[k] = sum / W[k][k];
+        }
+        for (r = 0; r < nr; r++) if (fabs(lam[r]) > scale) scale = fabs(lam[r]);
+        for (r = 0; r < nr; r++) if (isz[r] && lam[r] < -1e-9 * scale) ok = 0;
+        if (!ok) continue;
+        memset(dv, 0, sizeof dv);
+        for (r = 0; r < nr; r++) for (i = 0; i < B7_NX; i++) dv[i] += lam[r] * Y[r][i];
+        b7_chol9_solve_Lt(L, dv);
+        {
+            double Xp[B7_NX], z[B7_NCORNERS];
+            for (i = 0; i < B7_NX; i++) Xp[i] = Xd[i] + dv[i];
+            b7_corners(m, X, Xp, z, vz);
+            for (c = 0; c < B7_NCORNERS; c++)
+                if ((T & (1 << c)) && !(S & (1 << c)) && vz[c] < -VEL_TOL) ok = 0;
+            if (!ok) continue;
+            memcpy(Xd, Xp, sizeof Xp);
+        }
+        memset(In, 0, B7_NCORNERS * sizeof In[0]);
+        for (r = 0; r < nr; r++) {
+            const int f = cz[r] / 2;
+            if (isz[r]) { In[cz[r]] = lam[r]; imp[3 * f + 1] += lam[r]; }
+            else imp[3 * f] += lam[r];
+        }
+        *mask_out = S;
+        return B7_OK;
+    }
+    return B7_ERR_CONTACT;
+}
+
 /* The unilateral impact over the touching set T (see the file comment). Xd updated, impulses
  * accumulated in imp, normal impulses in In; *mask_out the corners the impact made stick. */
-static b7_status unilateral_impact(const b7_model *m, const double X[B7_NX], double Xd[B7_NX], int T,
+static b7_status unilateral_impact(const b7_model *m, const double X[B7_NX], double Xd[B7_NX], int T, int current,
                                    double imp[B7_MAXROWS], double In[B7_NCORNERS], int *mask_out,
                                    int *policy, int *policy_corner, char *reason, size_t n)
 {
@@ -211,55 +295,70 @@ static b7_status unilateral_impact(const b7_model *m, const double X[B7_NX], dou
         *mask_out = best;
         return B7_OK;
     }
-    /* none: sequential pull-free impacts */
+    /* none: an impact in which the corners in `slide` take no tangential impulse (they slide) */
     *policy = B7_POLICY_IMPACT_NONE;
-    memset(In, 0, B7_NCORNERS * sizeof In[0]);
-    *mask_out = 0;
-    for (it = 0; it < MAX_SEQ_IMPACTS; it++) {
-        double worst_now = 0, best_worst = 0;
-        int chosen = -1;
-        b7_corners(m, X, Xd, z, vz);
-        for (c = 0; c < B7_NCORNERS; c++)
-            if ((T & (1 << c)) && vz[c] < worst_now) worst_now = vz[c];
-        if (worst_now >= -VEL_TOL) break;
-        for (S = 15; S > 0; S--) {
-            double Xp[B7_NX], lam[B7_MAXROWS], L[B7_NCORNERS], worst = 0, scale = 0;
-            const b7_contact k[2] = {kind_of(S, 0), kind_of(S, 1)};
-            int ok = 1;
-            if ((S & ~T) != 0) continue;
-            if (b7_impact(m, X, Xd, k[0], k[1], Xp, lam, reason, n) != B7_OK) continue;
-            normals(m, X, S, lam, L);
-            for (c = 0; c < B7_NCORNERS; c++) if (fabs(L[c]) > scale) scale = fabs(L[c]);
-            for (c = 0; c < B7_NCORNERS; c++) if ((S & (1 << c)) && L[c] < -1e-9 * scale) ok = 0;
-            if (!ok) continue;
-            b7_corners(m, X, Xp, z, vz);
+    for (it = 0; it < 2; it++) {
+        const int slide = it == 0 ? (T & ~current) : T;
+        int S2;
+        if (slide_impact(m, X, Xd, T, slide, imp, In, &S2) == B7_OK) {
             for (c = 0; c < B7_NCORNERS; c++)
-                if ((T & (1 << c)) && !(S & (1 << c)) && vz[c] < worst) worst = vz[c];
-            if (chosen < 0 || worst > best_worst) {
-                chosen = S;
-                best_worst = worst;
-                memcpy(best_Xd, Xp, sizeof best_Xd);
-                memcpy(best_imp, lam, sizeof best_imp);
+                if ((S2 & (1 << c)) && (slide & (1 << c)) && *policy_corner < 0) *policy_corner = c;
+            if (*policy_corner < 0) *policy_corner = 0;
+            *mask_out = S2;
+            return B7_OK;
+        }
+    }
+    b7_reason(reason, n, "no admissible impact on the touching corners (not even a frictionless one)");
+    return B7_ERR_CONTACT;
+}
+
+/* Free corners below the ground (a sliding corner after a frictionless impact, or round-off of a
+ * release): X moved by the least D-norm change that puts them at z = 0 (Gauss-Newton on their
+ * height rows). */
+static void lift_free_corners(const b7_model *m, double X[B7_NX], int mask)
+{
+    int it;
+    for (it = 0; it < 3; it++) {
+        double z[B7_NCORNERS], D[81], L[81], Y[B7_NCORNERS][B7_NX], W[B7_NCORNERS][B7_NCORNERS + 1], lam[B7_NCORNERS];
+        double dx[B7_NX];
+        int rows[B7_NCORNERS], nr = 0, c, i, j, k, r;
+        b7_corners(m, X, NULL, z, NULL);
+        for (c = 0; c < B7_NCORNERS; c++) if ((mask & (1 << c)) && z[c] < 0) rows[nr++] = c;
+        if (nr == 0) return;
+        b7_dynamics_terms(m, X, NULL, D, NULL, NULL);
+        if (!b7_chol9(D, L)) return;
+        for (r = 0; r < nr; r++) {
+            double A[2 * B7_NX];
+            c = rows[r];
+            b7_contact_rows(m, c / 2, c % 2 ? B7_TOE : B7_HEEL, X, NULL, A, NULL, NULL);
+            memcpy(Y[r], A + B7_NX, sizeof Y[r]);
+            b7_chol9_solve_L(L, Y[r]);
+        }
+        for (r = 0; r < nr; r++) {
+            for (k = 0; k < nr; k++) {
+                double sum = 0;
+                for (i = 0; i < B7_NX; i++) sum += Y[r][i] * Y[k][i];
+                W[r][k] = sum;
+            }
+            W[r][nr] = -z[rows[r]];
+        }
+        for (k = 0; k < nr; k++) {   /* W is positive definite for independent rows: no pivoting */
+            if (!(W[k][k] > 1e-300)) return;
+            for (r = k + 1; r < nr; r++) {
+                const double f = W[r][k] / W[k][k];
+                for (j = k; j <= nr; j++) W[r][j] -= f * W[k][j];
             }
         }
-        if (chosen < 0 || best_worst <= worst_now) break;   /* no progress: leave it to the events */
-        memcpy(Xd, best_Xd, sizeof best_Xd);
-        {
-            double L[B7_NCORNERS];
-            normals(m, X, chosen, best_imp, L);
-            for (c = 0; c < B7_NCORNERS; c++) {
-                In[c] += L[c];
-                if (L[c] < 0 && *policy_corner < 0) *policy_corner = c;
-            }
+        for (k = nr - 1; k >= 0; k--) {
+            double sum = W[k][nr];
+            for (j = k + 1; j < nr; j++) sum -= W[k][j] * lam[j];
+            lam[k] = sum / W[k][k];
         }
-        for (c = 0; c < B7_MAXROWS; c++) imp[c] += best_imp[c];
-        *mask_out |= chosen;
+        memset(dx, 0, sizeof dx);
+        for (r = 0; r < nr; r++) for (i = 0; i < B7_NX; i++) dx[i] += lam[r] * Y[r][i];
+        b7_chol9_solve_Lt(L, dx);
+        for (i = 0; i < B7_NX; i++) X[i] += dx[i];
     }
-    if (*policy_corner < 0) {
-        /* name the corner the sticking impact would have pulled: the approaching corner with the lowest velocity before */
-        *policy_corner = 0;
-    }
-    return B7_OK;
 }
 
 /* The mode selection over the candidate corners C (see the file comment). forced: corners whose
@@ -358,14 +457,21 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
         }
     }
     if (approaching) {
-        st = unilateral_impact(m, Xw, Xdw, T, ev.impulse, ev.impulse_n, &impact_mask, &ev.policy,
+        st = unilateral_impact(m, Xw, Xdw, T, current, ev.impulse, ev.impulse_n, &impact_mask, &ev.policy,
                                &ev.policy_corner, reason, n);
         if (st != B7_OK) return st;
         ev.impact = 1;
     }
     b7_corners(m, Xw, Xdw, z, vz);
-    for (c = 0; c < B7_NCORNERS; c++)
-        if ((T & (1 << c)) && fabs(vz[c]) <= VEL_TOL) C |= 1 << c;
+    for (c = 0; c < B7_NCORNERS; c++) {
+        double A[B7_NX], vx = 0;
+        int i;
+        if (!(T & (1 << c)) || fabs(vz[c]) > VEL_TOL) continue;
+        /* a corner that slides (after a frictionless impact) cannot stick without an impulse: free */
+        b7_contact_rows(m, c / 2, c % 2 ? B7_TOE : B7_HEEL, Xw, NULL, A, NULL, NULL);
+        for (i = 0; i < B7_NX; i++) vx += A[i] * Xdw[i];
+        if (fabs(vx) <= VEL_TOL || (current & (1 << c))) C |= 1 << c;
+    }
     {
         int pol = 0, pc = -1;
         st = select_mode(m, Xw, Xdw, Gamma, C, current & C, forced, &mask, &pol, &pc, reason, n);
@@ -386,6 +492,7 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
         const int was = (current >> c) & 1, is = (mask >> c) & 1;
         ev.what[c] = is && !was ? B7_EV_TOUCHDOWN : was && !is ? B7_EV_LIFTOFF : B7_EV_NONE;
     }
+    lift_free_corners(m, Xw, T & ~mask);
     if (w.kind[0] != B7_NONE || w.kind[1] != B7_NONE) {
         st = b7_project_position(m, Xw, &w, POS_TOL, reason, n);
         if (st == B7_OK) st = b7_impact(m, Xw, Xdw, w.kind[0], w.kind[1], Xdw, NULL, reason, n);

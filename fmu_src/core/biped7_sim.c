@@ -335,10 +335,13 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                 double g1[B7_NCORNERS], thr[B7_NCORNERS];
                 int c, cross = 0;
                 b7_event_indicators_F(m, K.y5, &w.ct, K.F7, g1);
-                /* A free corner that starts on the ground (just released, z ~ 0) touches down when
-                 * it goes below -B7_TOUCH_TOL: round-off of the release does not make an event. */
+                /* A free corner that starts at the ground (just released or sliding, |z| <= B7_TOUCH_TOL)
+                 * touches down when it goes B7_TOUCH_TOL below where it started (and below 0):
+                 * round-off of a release makes no event, and such events are at least a fall of
+                 * B7_TOUCH_TOL apart. */
                 for (c = 0; c < B7_NCORNERS; c++) {
-                    thr[c] = (!corner_active(w.ct.kind[c / 2], c % 2) && g0[c] <= 0) ? -B7_TOUCH_TOL : 0;
+                    thr[c] = (!corner_active(w.ct.kind[c / 2], c % 2) && g0[c] <= B7_TOUCH_TOL)
+                             ? fmin(g0[c], 0.0) - B7_TOUCH_TOL : 0;
                     g0[c] -= thr[c];
                     g1[c] -= thr[c];
                     if (g1[c] < 0) cross |= 1 << c;

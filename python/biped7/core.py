@@ -97,7 +97,7 @@ class _Event(C.Structure):
 
 
 class _EventLog(C.Structure):
-    _fields_ = [("n", C.c_int), ("n_lost", C.c_int), ("ev", _Event * 16)]
+    _fields_ = [("n", C.c_int), ("n_lost", C.c_int), ("ev", _Event * 64)]
 
 
 #: b7_event.what
