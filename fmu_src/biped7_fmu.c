@@ -316,6 +316,7 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
     if (d->o.contact_auto) {
         /* the initial mode selection again, with the torques that will act */
         st = b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, 0, NULL, reason, sizeof reason);
+        s.ind_valid = 0;
         if (st != B7_OK)
             return fail(inst, "fmi2ExitInitializationMode: contact_auto: no initial contact mode: %s", reason);
         if (s.ct.kind[0] != (b7_contact)d->contact[0] || s.ct.kind[1] != (b7_contact)d->contact[1])

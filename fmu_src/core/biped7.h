@@ -182,6 +182,7 @@ void b7_sim_options_default(b7_sim_options *o);
 /* Rejects an option out of its range, naming it (solver_tolerance, solver_max_step, contact_tolerance). */
 b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t reason_len);
 
+#define B7_NCORNERS_ 4   /* = B7_NCORNERS (declared below with the contact API) */
 /* Integrator state: X, X', the held torques and the contacts with their anchors. */
 typedef struct {
     double t;
@@ -194,6 +195,8 @@ typedef struct {
     long event_count;           /* events since the start */
     double last_event_time;     /* time of the latest event (start time before the first) */
     double impulse[B7_MAXROWS]; /* impulses of the latest impact (layout of F) */
+    double ind[B7_NCORNERS_];   /* event indicators at the end of the last call (with its torques) */
+    int ind_valid;              /* ind may serve as the start values of the next call */
 } b7_sim;
 
 /* Outputs at the current state (INTERFACE.md "Outputs"). */

@@ -153,6 +153,7 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
     if (st == B7_OK) st = b7_impact(m, w.X, w.Xd, left, right, w.Xd, imp, reason, n);
     if (st != B7_OK) return st;
     if (impulse) memcpy(impulse, imp, sizeof imp);
+    w.ind_valid = 0;
     *s = w;
     return B7_OK;
 }
@@ -301,7 +302,12 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         }
     memcpy(y, w.X, sizeof w.X);
     memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
-    if (autoc && (st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+    /* the indicators at the start: those the last call ended with (a changed torque that turns a
+     * force negative at once is then located at the start by the root finder), else computed */
+    if (autoc) {
+        if (w.ind_valid) memcpy(g0, w.ind, sizeof g0);
+        else if ((st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+    }
     hprop = w.h > 0 ? w.h : 0.1 * o->max_step;   /* proposed step, carried across calls */
     while (w.t < t_end) {
         double err = 0;
@@ -468,6 +474,10 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
             w.n_rejected++;
             hprop = h * fmax(0.2, 0.9 * pow(err, -0.2));
         }
+    }
+    if (autoc) {
+        memcpy(w.ind, g0, sizeof w.ind);
+        w.ind_valid = 1;
     }
     *s = w;
     return B7_OK;

@@ -82,7 +82,8 @@ class _Sim(C.Structure):
     _fields_ = [("t", C.c_double), ("X", _d(NX)), ("Xd", _d(NX)), ("Gamma", _d(NU)),
                 ("ct", _Contacts), ("h", C.c_double), ("n_steps", C.c_long),
                 ("n_rejected", C.c_long), ("n_eval", C.c_long), ("event_count", C.c_long),
-                ("last_event_time", C.c_double), ("impulse", _d(MAXROWS))]
+                ("last_event_time", C.c_double), ("impulse", _d(MAXROWS)), ("ind", _d(4)),
+                ("ind_valid", C.c_int)]
 
 
 class _Outputs(C.Structure):
@@ -435,6 +436,7 @@ class Simulator:
         self.correction = float(corr[0])
         #: events of the run: list of dicts (time, foot, corner, what, impulse, ...)
         self.events = []
+        self._log = _EventLog()
         if Gamma is not None:
             self.set_torques(Gamma)
         if contact_auto:
@@ -451,6 +453,7 @@ class Simulator:
                         C.byref(self._s.ct), C.c_int(trigger), C.byref(ev))
         self._s.X[:] = X
         self._s.Xd[:] = Xd
+        self._s.ind_valid = 0
         return ev
 
     @property
@@ -485,6 +488,8 @@ class Simulator:
         G = _vec(Gamma, NU, "Gamma")
         for i in range(NU):
             self._s.Gamma[i] = G[i]
+        # (as in the FMU, the next step starts from the indicators the last one ended with: a torque
+        # that turns a force negative at once is located at the start by the root finder)
 
     def set_contacts(self, left, right):
         imp = np.zeros(MAXROWS)
@@ -496,7 +501,7 @@ class Simulator:
         if not self.opts.contact_auto:
             self.core._call(self.core._lib.b7_sim_step, C.byref(self._s), C.byref(self.opts), C.c_double(h))
             return
-        log = _EventLog()
+        log = self._log
         try:
             self.core._call(self.core._lib.b7_sim_step_events, C.byref(self._s), C.byref(self.opts), C.c_double(h),
                             C.byref(log))
