@@ -191,3 +191,43 @@ def snapshot(result, path, *, knee, params=None, times=None, title=""):
         StickFigure(ax, core, result[i], alpha=0.25 + 0.75 * (j + 1) / len(times), show_com=True)
     _robot_axes(ax, result, core, title)
     return _save(fig, path)
+
+
+def plot_contacts(result, path, *, knee, params=None, title=""):
+    """A 3-panel PNG of a contact_auto run: the heights of the four sole corners, their normal forces
+    (a flat foot's Fz split onto heel and toe by the statics of the sole, biped7.core), and the modes
+    of both feet (mode_left/mode_right; none 0, flat 1, heel 2, toe 3) with the events (result.events,
+    if any) as ticks. Returns the path."""
+    import matplotlib.pyplot as plt
+    core = _core(knee, params)
+    t = result["time"]
+    names = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
+    N = np.zeros((len(t), 4))
+    for k, row in enumerate(result):
+        X = np.array([row[n] for n in X_NAMES])
+        for f, s in enumerate("LR"):
+            mode = names[int(row["mode_left" if f == 0 else "mode_right"])]
+            F = np.array([row["Fx" + s], row["Fz" + s], row["My" + s]])
+            N[k, 2 * f:2 * f + 2] = core.corner_forces(X, f, mode, F)
+    fig, axs = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    labels = ("left heel", "left toe", "right heel", "right toe")
+    for c, (lab, col) in enumerate(zip(labels, ("zHeelL", "zToeL", "zHeelR", "zToeR"))):
+        axs[0].plot(t, 1e3 * result[col], label=lab)
+        axs[1].plot(t, N[:, c], label=lab)
+    axs[0].set_ylabel("corner height (mm)")
+    axs[0].axhline(0, color="0.5", lw=0.8)
+    axs[0].legend(ncol=4, fontsize=8, loc="upper right")
+    axs[1].set_ylabel("normal force (N)")
+    axs[1].legend(ncol=4, fontsize=8, loc="upper right")
+    axs[2].step(t, result["mode_left"], where="post", label="mode_left")
+    axs[2].step(t, result["mode_right"] + 0.05, where="post", label="mode_right (+0.05)")
+    axs[2].set_yticks([0, 1, 2, 3], ["none", "flat", "heel", "toe"])
+    ev = getattr(result, "events", None)
+    if ev is not None and len(ev):
+        axs[2].plot(ev["time"], np.full(len(ev), -0.3), "|", color="k", ms=6, label="events")
+    axs[2].set_ylabel("contact mode")
+    axs[2].set_xlabel("time (s)")
+    axs[2].legend(ncol=3, fontsize=8, loc="upper right")
+    if title:
+        axs[0].set_title(title)
+    return _save(fig, path)
