@@ -13,7 +13,8 @@
 #define MODEL_GUID B7_FMU_GUID
 #define MODEL_VERSION "0.1.0"
 #define MODEL_DESCRIPTION "Exact dynamic model of the 7-body planar biped robot (Hobon, Lakbakbi Elyaaqoubi, Abba 2013) " \
-    "with conventional (CK) or rolling (RK) knees and flat/heel/toe/no contact of each foot; " \
+    "with conventional (CK) or rolling (RK) knees and flat/heel/toe/no contact of each foot, set by hand or decided by the model " \
+    "(contact_auto: unilateral heel and toe corners, events located inside the step, plastic impacts); " \
     "DOPRI5 integration with projection onto the contacts"
 #define MODEL_DEFAULT_STOP_TIME 1.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3

@@ -182,7 +182,8 @@ void b7_sim_options_default(b7_sim_options *o);
 /* Rejects an option out of its range, naming it (solver_tolerance, solver_max_step, contact_tolerance). */
 b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t reason_len);
 
-#define B7_NCORNERS_ 4   /* = B7_NCORNERS (declared below with the contact API) */
+/* The sole corners (automatic contact, biped7_contact.c): index c 0 heel, 1 toe; 2 foot + c overall. */
+enum { B7_CORNER_HEEL = 0, B7_CORNER_TOE = 1, B7_NCORNERS = 4 };
 /* Integrator state: X, X', the held torques and the contacts with their anchors. */
 typedef struct {
     double t;
@@ -195,7 +196,7 @@ typedef struct {
     long event_count;           /* events since the start */
     double last_event_time;     /* time of the latest event (start time before the first) */
     double impulse[B7_MAXROWS]; /* impulses of the latest impact (layout of F) */
-    double ind[B7_NCORNERS_];   /* event indicators at the end of the last call (with its torques) */
+    double ind[B7_NCORNERS];   /* event indicators at the end of the last call (with its torques) */
     int ind_valid;              /* ind may serve as the start values of the next call */
 } b7_sim;
 
@@ -226,9 +227,8 @@ b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t reason_len);
 
 /* ---- automatic contact (biped7_contact.c) ------------------------------------------------ */
-/* A foot's mode is its set of active sole corners: flat = heel + toe, heel, toe, none. Corner
- * index c: 0 heel, 1 toe; indicator index 2 foot + c. */
-enum { B7_CORNER_HEEL = 0, B7_CORNER_TOE = 1, B7_NCORNERS = 4 };
+/* A foot's mode is its set of active sole corners: flat = heel + toe, heel, toe, none (corner and
+ * indicator index 2 foot + c, B7_NCORNERS above). */
 #define B7_TOUCH_TOL 1e-9   /* m: at an event, a corner this close to the ground touches it */
 
 /* Heights z (m) and, if Xd is given, vertical velocities vz (m/s) of the four corners. */

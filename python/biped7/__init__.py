@@ -2,7 +2,8 @@
 
 Public API (INTERFACE.md):
 
-- :func:`simulate` -- run the nonlinear FMU (constant, tabulated or feedback torques, contact schedule);
+- :func:`simulate` -- run the nonlinear FMU (constant, tabulated or feedback torques, contact schedule, or
+  ``contact_auto=True``: the FMU decides the contacts; the result's ``events`` attribute is the events table);
 - :func:`equilibrium_torques` -- torques that hold a pose at rest, and the accelerations left over;
 - :func:`linearize` -- ``control.StateSpace`` in minimal coordinates of the active contacts;
 - :func:`lqr` -- an LQR controller usable as ``torques=`` of :func:`simulate`;
