@@ -279,3 +279,30 @@ def test_denormal_max_step_is_refused_at_set_time():
         s.set(solver_max_step=5e-324)
     assert any("solver_max_step = 4.94066e-324" in m and "at least" in m for m in s.errors())
     s.free()
+
+
+def test_a_free_corner_starting_below_the_ground_is_an_error_naming_it():
+    s = S.Slave()
+    s.fmu.setupExperiment(startTime=0)
+    s.set(contact_auto=True, contact_right="none", q5=0.3)     # the right heel turns 2.6 cm into the ground
+    s.fmu.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        s.fmu.exitInitializationMode()
+    assert any(re.search(r"the right heel starts 0\.0\d+ m below the ground \(contact_right = none", m)
+               for m in s.errors()), s.errors()
+    s.free()
+
+
+def test_initial_mode_is_the_consistent_one():
+    """contact_left = none on the ground at rest: the FMU finds the foot flat (it would otherwise
+    fall into the ground); a foot set flat whose toe would pull is put on its heel."""
+    s = auto_slave(contact_left="none")
+    assert (s.get("mode_left"), s.get("mode_right")) == (1, 1)
+    s.free()
+    s = S.Slave()
+    s.fmu.setupExperiment(startTime=0)
+    s.set(contact_auto=True, Gamma1=-30.0)          # the left ankle torque would make the left toe pull
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    assert s.get("mode_left") == 2 and s.get("FzL") > 0
+    s.free()

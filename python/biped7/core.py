@@ -430,7 +430,9 @@ class Simulator:
         self._s = _Sim()
         X, Xd = _vec(X, NX, "X"), _vec(Xd, NX, "Xd")
         corr = np.zeros(1)
-        # with contact_auto, the initial mode selection runs after the torques are set (as in the FMU)
+        # with contact_auto, b7_sim_init checks that no free corner starts below the ground and selects
+        # the mode at zero torques; it runs again once the torques are set (as in the FMU)
+        self.opts.contact_auto = 1 if contact_auto else 0
         core._call(lib.b7_sim_init, C.byref(self._s), C.byref(self.opts), C.c_double(t0), _ptr(X),
                    _ptr(Xd), _kind(left, "contact_left"), _kind(right, "contact_right"), _ptr(corr))
         self.correction = float(corr[0])
@@ -440,7 +442,6 @@ class Simulator:
         if Gamma is not None:
             self.set_torques(Gamma)
         if contact_auto:
-            self.opts.contact_auto = 1
             self.resolve()
 
     def resolve(self, trigger=0):
