@@ -464,7 +464,7 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
     }
     b7_corners(m, Xw, Xdw, z, vz);
     for (c = 0; c < B7_NCORNERS; c++) {
-        double A[B7_NX], vx = 0;
+        double A[2 * B7_NX], vx = 0;
         int i;
         if (!(T & (1 << c)) || fabs(vz[c]) > VEL_TOL) continue;
         /* a corner that slides (after a frictionless impact) cannot stick without an impulse: free */
