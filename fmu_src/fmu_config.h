@@ -13,7 +13,8 @@
 #define MODEL_GUID B7_FMU_GUID
 #define MODEL_VERSION "0.1.0"
 #define MODEL_DESCRIPTION "Exact dynamic model of the 7-body planar biped robot (Hobon, Lakbakbi Elyaaqoubi, Abba 2013) " \
-    "with conventional (CK) or rolling (RK) knees and flat/heel/toe/no contact of each foot; " \
+    "with conventional (CK) or rolling (RK) knees and flat/heel/toe/no contact of each foot, set by hand or decided by the model " \
+    "(contact_auto: unilateral heel and toe corners, events located inside the step, plastic impacts); " \
     "DOPRI5 integration with projection onto the contacts"
 #define MODEL_DEFAULT_STOP_TIME 1.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
@@ -36,6 +37,11 @@ typedef struct {
     double impulse[B7_MAXROWS];     /* of the last mode switch */
     int solver_steps, solver_rejected;
     int redundant_reported;         /* the current stretch of redundant contacts was logged */
+    /* contact_auto */
+    int event_count;                /* sim.event_count as an FMI Integer */
+    int contact_initial[2];         /* contact_left/right at initialisation (changing them later is an error) */
+    int friction_reported[2];       /* the current stretch of |Fx| > mu Fz of each foot was logged */
+    int policy_reported;            /* the current stretch of ill-posed contact events was warned */
 } fmu_model_data;
 
 #endif

@@ -2,7 +2,8 @@
 
 Public API (INTERFACE.md):
 
-- :func:`simulate` -- run the nonlinear FMU (constant, tabulated or feedback torques, contact schedule);
+- :func:`simulate` -- run the nonlinear FMU (constant, tabulated or feedback torques, contact schedule, or
+  ``contact_auto=True``: the FMU decides the contacts; the result's ``events`` attribute is the events table);
 - :func:`equilibrium_torques` -- torques that hold a pose at rest, and the accelerations left over;
 - :func:`linearize` -- ``control.StateSpace`` in minimal coordinates of the active contacts;
 - :func:`lqr` -- an LQR controller usable as ``torques=`` of :func:`simulate`;
@@ -18,10 +19,11 @@ from .errors import InvalidSetupError, SimulationError
 from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES, fmu_path
 from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
-from .simulation import outputs_at_start, simulate
+from .simulation import EVENT_DTYPE, SimulationResult, events_from_log, outputs_at_start, simulate
 
 __all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "default_weights",
            "uncontrollable_modes", "outputs_at_start", "X_NAMES", "XD_NAMES", "XDD_NAMES", "STATE_NAMES",
-           "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "fmu_path"]
+           "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "fmu_path", "SimulationResult", "events_from_log",
+           "EVENT_DTYPE"]
 __version__ = "0.1.0"
