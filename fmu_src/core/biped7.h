@@ -210,6 +210,13 @@ b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, ch
  * b7_id_result, b7_contacts, b7_sim_options, b7_sim, b7_outputs: lets a binding check its mirrors. */
 void b7_struct_sizes(size_t sizes[9]);
 
+/* ---- limits (README_FMU.md, "Limits") --------------------------------------------------- */
+#define B7_MAX_COORD 1e6    /* |q_i| rad, |xH|, |zH| m: every state entering the model (start, mode switch,
+                               projection, a restored FMU state) */
+#define B7_MAX_RATE 1e4     /* |dq_i| rad/s, |dxH|, |dzH| m/s */
+/* X (and Xd if not NULL) finite and within the limits above; the reason names the coordinate. */
+b7_status b7_state_check(const double X[B7_NX], const double *Xd, char *reason, size_t reason_len);
+
 #ifdef __cplusplus
 }
 #endif

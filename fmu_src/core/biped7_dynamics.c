@@ -15,6 +15,7 @@
  */
 #include "biped7_internal.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -61,6 +62,29 @@ static b7_status check_state(const double X[B7_NX], const double *Xd, char *reas
     b7_status st = check_finite(X, B7_NX, "", x_names, reason, n);
     if (st == B7_OK && Xd) st = check_finite(Xd, B7_NX, "d", x_names, reason, n);
     return st;
+}
+
+b7_status b7_state_check(const double X[B7_NX], const double *Xd, char *reason, size_t n)
+{
+    /* README_FMU.md "Limits": far beyond any walk (1000 km, a thousand turns of a joint; a rate no
+     * motor reaches), near enough that every derived number (points, CoM, energies) stays finite and
+     * the contacts keep their 1e-10 m resolution. */
+    int i;
+    b7_status st = check_state(X, Xd, reason, n);
+    if (st != B7_OK) return st;
+    for (i = 0; i < B7_NX; i++)
+        if (!(fabs(X[i]) <= B7_MAX_COORD)) {
+            b7_reason(reason, n, "%s = %s: outside the physical range |%s| <= %g %s", x_names[i], shortest_num(X[i]).s,
+                      x_names[i], B7_MAX_COORD, i < 7 ? "rad" : "m");
+            return B7_ERR_INPUT;
+        }
+    for (i = 0; Xd && i < B7_NX; i++)
+        if (!(fabs(Xd[i]) <= B7_MAX_RATE)) {
+            b7_reason(reason, n, "d%s = %s: outside the physical range |d%s| <= %g %s", x_names[i], shortest_num(Xd[i]).s,
+                      x_names[i], B7_MAX_RATE, i < 7 ? "rad/s" : "m/s");
+            return B7_ERR_INPUT;
+        }
+    return B7_OK;
 }
 
 b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX], const double *Xd,
@@ -351,7 +375,9 @@ b7_status b7_impact(const b7_model *m, const double X[B7_NX], const double Xd_mi
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS] = {0}, lam[B7_MAXROWS], x[B7_NX];
     int i, j, rank;
-    b7_status st = eval_setup(m, X, Xd_minus, left, right, 0, &e, reason, n);
+    b7_status st = check_kinds(left, right, reason, n);
+    if (st == B7_OK) st = b7_state_check(X, Xd_minus, reason, n);
+    if (st == B7_OK) st = eval_setup(m, X, Xd_minus, left, right, 0, &e, reason, n);
     if (st != B7_OK) return st;
     for (i = 0; i < B7_NX; i++) {
         double sum = 0;
@@ -365,31 +391,54 @@ b7_status b7_impact(const b7_model *m, const double X[B7_NX], const double Xd_mi
     return B7_OK;
 }
 
-/* Residuals of the active contacts: constrained coordinates minus their targets (header). */
-static int contact_residual(const b7_model *m, const b7_stack *S, const b7_contacts *ct, double *phi)
+/* Residuals of the active contacts: constrained coordinates minus their targets (header).
+ *
+ * Computed without cancellation far from the origin: S holds the rows at X with the hip moved to
+ * (0, 0) (D, A_c and the sole's offsets from the hip do not depend on xH, zH), so a row is
+ * (xH - anchor_x) + offset and (zH - target) + offset: the large parts cancel exactly first
+ * (Sterbenz), then a small offset is added. Where X itself is large (a robot 1e4 m from the origin,
+ * legs wound by many turns) a coordinate can move only by its own spacing of doubles, so no
+ * projection can push a row below sum_j |A_kj| ulp(X_j); floor[k] (may be NULL) receives that
+ * round-off floor, with a margin: ROUND_FLOOR eps (sum_j |A_kj| |X_j| + |target_k|). */
+#define ROUND_FLOOR 8.0
+static int contact_residual(const b7_model *m, const b7_stack *S, const double X[B7_NX], const b7_contacts *ct,
+                            double *phi, double *floor)
 {
-    int f, k = 0, i;
+    int f, k = 0, i, j;
     for (f = 0; f < 2; f++) {
         for (i = 0; i < S->nrow[f]; i++, k++) {
-            double target = 0;
-            if (i == 0) target = ct->anchor_x[f];
-            else if (i == 1) target = ct->kind[f] == B7_FLAT ? m->p.hp : 0;
-            phi[k] = S->c[k] - target;
+            double target = 0, base = 0;
+            if (i == 0) { target = ct->anchor_x[f]; base = X[7] - target; }
+            else if (i == 1) { target = ct->kind[f] == B7_FLAT ? m->p.hp : 0; base = X[8] - target; }
+            phi[k] = base + S->c[k];
+            if (floor) {
+                double mag = fabs(target);
+                for (j = 0; j < B7_NX; j++) mag += fabs(S->A[k][j]) * fabs(X[j]);
+                floor[k] = ROUND_FLOOR * DBL_EPSILON * mag;
+            }
         }
     }
     return k;
+}
+
+/* X with the hip at the origin: the rows' offsets from the hip (see contact_residual) */
+static void hip_at_origin(const double X[B7_NX], double Xr[B7_NX])
+{
+    memcpy(Xr, X, B7_NX * sizeof Xr[0]);
+    Xr[7] = Xr[8] = 0;
 }
 
 double b7_constraint_error(const b7_model *m, const double X[B7_NX], const b7_contacts *ct)
 {
     b7_trig t;
     b7_stack S;
-    double phi[B7_MAXROWS], err = 0;
+    double phi[B7_MAXROWS], Xr[B7_NX], err = 0;
     int k, n;
     if (!valid_kind(ct->kind[0]) || !valid_kind(ct->kind[1])) return NAN;
-    b7_trig_eval(m, X, &t);
-    stack_rows(m, &t, X, NULL, ct->kind[0], ct->kind[1], &S);
-    n = contact_residual(m, &S, ct, phi);
+    hip_at_origin(X, Xr);
+    b7_trig_eval(m, Xr, &t);
+    stack_rows(m, &t, Xr, NULL, ct->kind[0], ct->kind[1], &S);
+    n = contact_residual(m, &S, X, ct, phi, NULL);
     for (k = 0; k < n; k++) if (fabs(phi[k]) > err || !isfinite(phi[k])) err = fabs(phi[k]);
     return err;
 }
@@ -398,23 +447,31 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
                               char *reason, size_t n)
 {
     int it, k, rank;
-    b7_status st;
+    b7_status st = check_kinds(ct->kind[0], ct->kind[1], reason, n);
+    if (st == B7_OK) st = b7_state_check(X, NULL, reason, n);
+    if (st != B7_OK) return st;
     for (it = 0; it < 50; it++) {
         b7_eval e;
-        double phi[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], err = 0;
-        int i;
-        st = eval_setup(m, X, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
+        double phi[B7_MAXROWS], floor[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], Xr[B7_NX];
+        int i, done = 1;
+        hip_at_origin(X, Xr);
+        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
         if (st != B7_OK) return st;
-        contact_residual(m, &e.S, ct, phi);
-        for (k = 0; k < e.S.n; k++) { if (fabs(phi[k]) > err) err = fabs(phi[k]); phi[k] = -phi[k]; }
-        if (err <= tol) return B7_OK;
+        contact_residual(m, &e.S, X, ct, phi, floor);
+        /* |phi_k| <= tol, or at the round-off floor of the coordinates involved (far from the origin) */
+        for (k = 0; k < e.S.n; k++) {
+            if (!(fabs(phi[k]) <= (tol > floor[k] ? tol : floor[k]))) done = 0;
+            phi[k] = -phi[k];
+        }
+        if (done) return B7_OK;
         /* Gauss-Newton step of least D-norm: D dx - A^T lam = 0, A dx = -phi */
         if (kkt_solve(e.L, &e.S, r, phi, dx, lam, &rank) != B7_OK) break;
         for (i = 0; i < B7_NX; i++) X[i] += dx[i];
+        if (b7_state_check(X, NULL, reason, n) != B7_OK) break;
     }
-    b7_reason(reason, n, "cannot place the feet on their contacts (left %s at x = %g, right %s at x = %g): "
-              "the projection did not converge", b7_contact_name(ct->kind[0]), ct->anchor_x[0],
-              b7_contact_name(ct->kind[1]), ct->anchor_x[1]);
+    b7_reason(reason, n, "cannot place the feet on their contacts (left %s at x = %s, right %s at x = %s): "
+              "the projection did not converge", b7_contact_name(ct->kind[0]), shortest_num(ct->anchor_x[0]).s,
+              b7_contact_name(ct->kind[1]), shortest_num(ct->anchor_x[1]).s);
     return B7_ERR_CONTACT;
 }
 

@@ -45,33 +45,75 @@ const char *b7_knee_name(b7_knee k) { return k == B7_CK ? "CK" : k == B7_RK ? "R
 #define B7_FAIL(name, value, why) \
     do { b7_reason(reason, n, "parameter %s = %s: %s", name, shortest_num(value).s, why); return B7_ERR_PARAM; } while (0)
 
+/* Physical range of every parameter (README_FMU.md, "Limits"): wide enough for any walking robot
+ * from a toy to a heavy exoskeleton, narrow enough that the model's numbers stay far from overflow
+ * and D stays numerically positive definite, so that a value outside is named here and never shows
+ * up later as a derived NaN or a singular matrix. */
+#define B7_MASS_MIN 1e-6      /* kg */
+#define B7_MASS_MAX 1e4
+#define B7_LEN_MIN 1e-6       /* m: lengths and CoM distances that must be > 0 */
+#define B7_LEN_MAX 10.0       /* m: every length, offset and radius */
+#define B7_INERTIA_MAX 1e4    /* kg m^2 */
+#define B7_G_MAX 100.0        /* m/s^2 */
+#define B7_MU_MAX 100.0
+#define B7_J0_MIN 1e-12       /* kg m^2: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) */
+
 b7_status b7_params_check(b7_knee knee, const b7_params *p, char *reason, size_t n)
 {
-    /* Table order is INTERFACE.md's; kind: 'm' must be > 0 (masses, lengths, CoM distances),
-     * 'i' >= 0 (inertias, lp, g, mu), 'r' >= 0 (rolling radii), 'f' any finite value (the foot's
-     * CoM offsets sx, sz may be zero or negative). */
+    /* Table order is INTERFACE.md's; kind: 'm' a mass, 'l' a length > 0 (hp, Lp, l1, l2, s1, s2, s3),
+     * 'i' an inertia >= 0, 'o' a length >= 0 (lp, r1, r2), 'f' an offset of any sign (sx, sz: the foot's
+     * CoM may lie behind or above the ankle), 'g' gravity >= 0, 'u' friction >= 0. */
+    static const struct { char kind; double lo, hi; const char *what, *unit; } K[] = {
+        {'m', B7_MASS_MIN, B7_MASS_MAX, "a mass", "kg"},
+        {'l', B7_LEN_MIN, B7_LEN_MAX, "a length", "m"},
+        {'i', 0, B7_INERTIA_MAX, "an inertia", "kg m^2"},
+        {'o', 0, B7_LEN_MAX, "a length", "m"},
+        {'f', -B7_LEN_MAX, B7_LEN_MAX, "an offset", "m"},
+        {'g', 0, B7_G_MAX, "gravity", "m/s^2"},
+        {'u', 0, B7_MU_MAX, "a friction coefficient", ""},
+    };
     struct { const char *name; double v; char kind; } t[] = {
         {"m0", p->m0, 'm'}, {"I0", p->I0, 'i'}, {"sx", p->sx, 'f'}, {"sz", p->sz, 'f'},
-        {"hp", p->hp, 'm'}, {"lp", p->lp, 'i'}, {"Lp", p->Lp, 'm'},
-        {"m1", p->m1, 'm'}, {"I1", p->I1, 'i'}, {"l1", p->l1, 'm'}, {"s1", p->s1, 'm'},
-        {"m2", p->m2, 'm'}, {"I2", p->I2, 'i'}, {"l2", p->l2, 'm'}, {"s2", p->s2, 'm'},
-        {"m3", p->m3, 'm'}, {"I3", p->I3, 'i'}, {"s3", p->s3, 'm'},
-        {"r1", p->r1, 'r'}, {"r2", p->r2, 'r'}, {"g", p->g, 'i'}, {"mu", p->mu, 'i'},
+        {"hp", p->hp, 'l'}, {"lp", p->lp, 'o'}, {"Lp", p->Lp, 'l'},
+        {"m1", p->m1, 'm'}, {"I1", p->I1, 'i'}, {"l1", p->l1, 'l'}, {"s1", p->s1, 'l'},
+        {"m2", p->m2, 'm'}, {"I2", p->I2, 'i'}, {"l2", p->l2, 'l'}, {"s2", p->s2, 'l'},
+        {"m3", p->m3, 'm'}, {"I3", p->I3, 'i'}, {"s3", p->s3, 'l'},
+        {"r1", p->r1, 'o'}, {"r2", p->r2, 'o'}, {"g", p->g, 'g'}, {"mu", p->mu, 'u'},
     };
-    size_t i;
+    char why[160];
+    size_t i, k;
     if (knee != B7_CK && knee != B7_RK) {
         b7_reason(reason, n, "parameter knee = %d: must be CK (1) or RK (2)", (int)knee);
         return B7_ERR_PARAM;
     }
+    /* each parameter on its own first, so that the culprit is named, not a quantity derived from it */
     for (i = 0; i < sizeof t / sizeof t[0]; i++) {
-        if (!isfinite(t[i].v)) B7_FAIL(t[i].name, t[i].v, "not a finite number");
-        if (t[i].kind == 'm' && !(t[i].v > 0)) B7_FAIL(t[i].name, t[i].v, "must be > 0 (a mass or a length)");
-        if ((t[i].kind == 'i' || t[i].kind == 'r') && t[i].v < 0) B7_FAIL(t[i].name, t[i].v, "must be >= 0");
+        const double v = t[i].v;
+        for (k = 0; K[k].kind != t[i].kind; k++) {}
+        if (!isfinite(v)) B7_FAIL(t[i].name, v, "not a finite number");
+        if ((K[k].kind == 'm' || K[k].kind == 'l') && !(v > 0)) {
+            b7_reason(why, sizeof why, "must be > 0 (%s)", K[k].what);
+            B7_FAIL(t[i].name, v, why);
+        }
+        if (K[k].lo == 0 && v < 0) B7_FAIL(t[i].name, v, "must be >= 0");
+        if (v < K[k].lo || v > K[k].hi) {
+            b7_reason(why, sizeof why, "outside the physical range of %s, [%g, %g] %s", K[k].what, K[k].lo, K[k].hi,
+                      K[k].unit);
+            B7_FAIL(t[i].name, v, why);
+        }
     }
+    /* then the relations between them */
     if (p->lp > p->Lp) B7_FAIL("lp", p->lp, "the heel must lie on the sole: 0 <= lp <= Lp");
     if (p->r1 >= p->l1) B7_FAIL("r1", p->r1, "must be < l1");
     if (p->r2 >= p->l2) B7_FAIL("r2", p->r2, "must be < l2");
     if (knee == B7_RK && !(p->r1 + p->r2 > 0)) B7_FAIL("r1", p->r1, "RK needs r1 + r2 > 0");
+    if (!(p->I0 + p->m0 * (p->sx * p->sx + p->sz * p->sz) >= B7_J0_MIN)) {
+        b7_reason(reason, n, "parameter I0 = %s: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) = %s kg m^2 "
+                  "(sx = %s, sz = %s), must be >= %s: a foot with none cannot be turned by a finite torque",
+                  shortest_num(p->I0).s, shortest_num(p->I0 + p->m0 * (p->sx * p->sx + p->sz * p->sz)).s,
+                  shortest_num(p->sx).s, shortest_num(p->sz).s, shortest_num(B7_J0_MIN).s);
+        return B7_ERR_PARAM;
+    }
     return B7_OK;
 }
 

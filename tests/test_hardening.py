@@ -1,0 +1,152 @@
+"""Regression tests of the defects found by probing the FMU (issue 10): each reproduces the
+original failure and checks it against an independent expectation (translation invariance, the
+parameter or coordinate named, the FMI state machine)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import fmu_support as S
+
+
+def started(start=None, params=None, **kw):
+    s = S.Slave(logging=False)
+    s.start(start, params=params, **kw)
+    return s
+
+
+def expect_error(s, call, *words):
+    with pytest.raises(Exception):
+        call()
+    msg = s.errors()[-1]
+    for w in words:
+        assert w in msg, (w, msg)
+    return msg
+
+
+# ---- item 1: far from the origin ---------------------------------------------------------
+def hold():
+    """Torques that hold the default pose in double support (the harness's least squares)."""
+    import biped7
+    gamma, residual = biped7.equilibrium_torques({}, knee="RK", contact_left="flat", contact_right="flat")
+    assert np.abs(residual).max() < 1e-9
+    return gamma
+
+
+def run(start, seconds, push=None, gamma=None):
+    """Double support (or, with push = hip torque, on the left foot with the right one free), torques
+    gamma held, 1 ms steps; returns the state and the worst constraint_error seen."""
+    s = started(start)
+    if gamma is not None:
+        s.set(**{n: float(g) for n, g in zip(S.GAMMA, gamma)})
+    if push is not None:
+        s.set(contact_right="none")
+        s.set(Gamma4=push)
+    worst = 0.0
+    for _ in range(int(round(seconds / 1e-3))):
+        s.step(1e-3)
+        worst = max(worst, s.get("constraint_error"))
+    y = s.state()
+    s.free()
+    return y, worst
+
+
+@pytest.mark.parametrize("xH", [300.0, 1000.0, 1e4])
+def test_standing_far_from_the_origin_is_the_same_as_at_the_origin(xH):
+    """The dynamics are invariant under a shift of xH: standing still (equilibrium torques) for 1 s
+    at xH = 300 m, 1 km, 10 km stays where it started, as at xH = 0 (the projection used to fail
+    there: its absolute 1e-13 tolerance was below the spacing of doubles at those coordinates)."""
+    gamma = hold()
+    y0, _ = run({}, 1.0, gamma=gamma)
+    y, worst = run({"xH": xH}, 1.0, gamma=gamma)
+    start = run({}, 0.0)[0]
+    y[7] -= xH
+    np.testing.assert_allclose(y0, start, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(y, start, rtol=0, atol=1e-9)
+    assert worst <= 64 * np.spacing(xH)   # on the ground to the resolution of doubles there
+
+
+def test_free_foot_push_far_from_the_origin():
+    """Right foot lifted and swung by a hip torque: the same relative motion at xH = 1e4 m as at 0."""
+    y0, _ = run({}, 0.5, push=2.0)
+    y, worst = run({"xH": 1e4}, 0.5, push=2.0)
+    y[7] -= 1e4
+    assert np.abs(y0 - run({}, 0.0)[0]).max() > 0.1      # it did move
+    np.testing.assert_allclose(y, y0, rtol=1e-9, atol=1e-9)
+    assert worst <= 64 * np.spacing(1e4)
+
+
+def test_legs_wound_by_a_thousand_turns():
+    """Shin, thigh and trunk angles shifted by 2 pi 1000 are the same pose: same motion (angles
+    modulo the turns) as the unwound pose. (A flat foot's angle is held at 0 itself, not modulo a
+    turn: winding the feet is a start off the contacts, see the start-correction limit.)"""
+    c = S.core()
+    X, _ = c.default_state()
+    turns = 2 * math.pi * 1000
+    legs = (1, 2, 3, 4, 6)
+    wound = {n: float(X[i] + (turns if i in legs else 0.0)) for i, n in enumerate(S.X_NAMES)}
+    y0, _ = run({}, 0.3, push=2.0)
+    y, worst = run(wound, 0.3, push=2.0)
+    y[list(legs)] -= turns
+    np.testing.assert_allclose(y, y0, rtol=0, atol=1e-8)
+    assert worst <= 64 * np.spacing(turns)
+
+
+def test_project_position_far_from_the_origin_core():
+    """The core's projection itself converges at 1e4 m and moves nothing but what it must."""
+    c = S.core()
+    X, _ = c.default_state()
+    X[7] = 1e4
+    X[8] += 1e-4                             # 0.1 mm above the ground
+    _, _, cl = c.contact_rows("left", "flat", X)
+    _, _, cr = c.contact_rows("right", "flat", X)
+    Y = c.project_position(X, "flat", "flat", (cl[0], cr[0]))
+    for foot in ("left", "right"):
+        _, _, cval = c.contact_rows(foot, "flat", Y)
+        assert abs(cval[1] - c.params["hp"]) <= 1e-11 and abs(cval[2]) <= 1e-12
+
+
+# ---- item 6: no output is ever non-finite with fmi2OK ------------------------------------
+@pytest.mark.parametrize("name,value", [("xH", 1e308), ("zH", -1e300), ("q3", 1e20), ("dq1", 1e200), ("dxH", -1e10)])
+@pytest.mark.parametrize("contacts", [("flat", "flat"), ("none", "none")])
+def test_state_out_of_range_is_named_at_initialisation(name, value, contacts):
+    s = S.Slave()
+    s.fmu.setupExperiment()
+    s.set(contact_left=contacts[0], contact_right=contacts[1])
+    s.fmu.enterInitializationMode()
+    s.set(**{name: value})
+    expect_error(s, s.fmu.exitInitializationMode, "fmi2ExitInitializationMode", f"{name} = {value:g}",
+                 "physical range")
+    s.free()
+
+
+# ---- item 7: parameters named, with physical bounds ---------------------------------------
+@pytest.mark.parametrize("name,value,words", [
+    ("hp", 1e308, ["parameter hp = 1e+308", "physical range"]),
+    ("m3", 1e9, ["parameter m3 = 1e+09", "[1e-06, 10000] kg"]),
+    ("I2", 1e300, ["parameter I2 = 1e+300", "inertia"]),
+    ("sx", -1e300, ["parameter sx = -1e+300"]),
+    ("g", 1e6, ["parameter g = 1e+06"]),
+    ("mu", 1e308, ["parameter mu = 1e+308"]),
+    ("l1", 1e-9, ["parameter l1 = 1e-09", "physical range"]),
+])
+def test_parameter_out_of_its_physical_range_is_named(name, value, words):
+    s = S.Slave()
+    s.set(**{name: value})
+    s.fmu.setupExperiment()
+    s.fmu.enterInitializationMode()
+    msg = expect_error(s, s.fmu.exitInitializationMode, *words)
+    assert "nan" not in msg and "positive definite" not in msg
+    s.free()
+
+
+def test_foot_without_inertia_names_the_parameters():
+    """I0 = sx = sz = 0: the foot has no inertia about the ankle; the message names I0 (and sx, sz),
+    not a singular D."""
+    with pytest.raises(ValueError) as e:
+        S.core("RK", {"I0": 0.0, "sx": 0.0, "sz": 0.0})
+    msg = str(e.value)
+    assert "parameter I0 = 0" in msg and "sx = 0" in msg and "sz = 0" in msg and "positive definite" not in msg
+    S.core("RK", {"I0": 0.0})                # a point-mass foot away from the ankle is fine
