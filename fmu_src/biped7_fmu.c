@@ -271,6 +271,7 @@ fmi2Status fmu_model_update_outputs(fmu_instance *inst)
 }
 
 /* ---- initialisation --------------------------------------------------------------------- */
+#define B7_FMU_START_CORRECTION_MAX 0.5   /* m or rad: the largest change of a start position by the projection */
 fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
 {
     fmu_model_data *d = &inst->data;
@@ -293,6 +294,14 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
         if (fabs(s.X[i] - X0[i]) > dx) { dx = fabs(s.X[i] - X0[i]); ix = i; }
         if (fabs(s.Xd[i] - Xd0[i]) > dv) { dv = fabs(s.Xd[i] - Xd0[i]); iv = i; }
     }
+    /* a start far off the contacts is an error, not a pose the projection invents (legs wound past a
+     * turn, hip below the ground): README_FMU.md "Limits" */
+    if (dx > B7_FMU_START_CORRECTION_MAX)
+        return fail(inst, "fmi2ExitInitializationMode: the start positions are far off the contacts (left %s, right %s): "
+                    "placing them there would change %s by %.6g (%s -> %s), more than the %g (m or rad) a start may be "
+                    "corrected; give a start closer to the contacts", kind_name(d->contact[0]), kind_name(d->contact[1]),
+                    name_at(offsetof(fmu_model_data, sim.X[0]) + (size_t)ix * sizeof(double)), dx, shortest_num(X0[ix]).s,
+                    shortest_num(s.X[ix]).s, B7_FMU_START_CORRECTION_MAX);
     if (dx > 1e-6) {
         fmu_log(inst, fmi2Warning, "logStatusWarning",
                 "the start positions violate the contacts (left %s, right %s): projected onto them, largest change "
@@ -403,4 +412,82 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
                     shortest_num(before.t).s, h, why);
     }
     return status;
+}
+
+/* ---- a restored FMU state --------------------------------------------------------------- */
+/* What no variable shows, checked; what derives from the parameters, rebuilt (fmu_model.h). The
+ * variables themselves have passed the setters' checks in the wrapper. */
+int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
+{
+    fmu_model_data *d = &inst->data;
+    const int flags[4] = {d->initialized, d->outputs_stale, d->forces_unique, d->redundant_reported};
+    static const char *const flag_names[4] = {"initialized", "outputs_stale", "forces_unique", "redundant_reported"};
+    const int after_init = inst->state == FMU_ST_STEP_COMPLETE || inst->state == FMU_ST_TERMINATED;
+    char reason[B7_REASON_LEN];
+    b7_model m;
+    int i, f;
+    for (i = 0; i < 4; i++)
+        if (flags[i] != 0 && flags[i] != 1) { snprintf(why, n, "internal flag %s = %d (must be 0 or 1)", flag_names[i], flags[i]); return 0; }
+    if (d->initialized != after_init) {
+        snprintf(why, n, "initialized = %d in machine state %d", d->initialized, (int)inst->state);
+        return 0;
+    }
+    for (f = 0; f < 2; f++)
+        if ((int)d->sim.ct.kind[f] < B7_NONE || (int)d->sim.ct.kind[f] > B7_TOE) {
+            snprintf(why, n, "integrator contact kind %d of the %s foot", (int)d->sim.ct.kind[f], f ? "right" : "left");
+            return 0;
+        }
+    if (d->solver_steps < 0 || d->solver_rejected < 0 || d->sim.n_steps < 0 || d->sim.n_rejected < 0 || d->sim.n_eval < 0) {
+        snprintf(why, n, "negative step counters");
+        return 0;
+    }
+    d->outputs_stale = 1;   /* the outputs are recomputed from the state, never taken from the blob */
+    if (!d->initialized) return 1;   /* start values: checked by fmi2ExitInitializationMode as when set */
+    /* the model constants come from the parameters, not from the blob */
+    if (b7_model_init(&m, (b7_knee)d->knee, &d->p, reason, sizeof reason) != B7_OK) {
+        snprintf(why, n, "%s", reason);
+        return 0;
+    }
+    d->m = m;
+    if (b7_state_check(d->sim.X, d->sim.Xd, reason, sizeof reason) != B7_OK) { snprintf(why, n, "%s", reason); return 0; }
+    for (f = 0; f < 2; f++) {
+        if ((int)d->sim.ct.kind[f] != d->contact[f]) {
+            snprintf(why, n, "the integrator's %s contact %s differs from contact_%s = %s", f ? "right" : "left",
+                     kind_name((int)d->sim.ct.kind[f]), f ? "right" : "left", kind_name(d->contact[f]));
+            return 0;
+        }
+        if (!(fabs(d->sim.ct.anchor_x[f]) <= B7_MAX_COORD)) {
+            snprintf(why, n, "contact anchor x = %s of the %s foot", shortest_num(d->sim.ct.anchor_x[f]).s, f ? "right" : "left");
+            return 0;
+        }
+    }
+    if (!(d->sim.h >= 0 && d->sim.h <= 1)) {
+        snprintf(why, n, "integrator step proposal h = %s (must be in [0, 1] s)", shortest_num(d->sim.h).s);
+        return 0;
+    }
+    {
+        /* on the contacts, positions and velocities, as every accepted step leaves the state */
+        const double err = b7_constraint_error(&d->m, d->sim.X, &d->sim.ct);
+        double A[3 * B7_NX], vel = 0;
+        if (!(err <= d->o.ground_tol)) {
+            snprintf(why, n, "the positions violate the contacts by %s (more than contact_tolerance = %s)",
+                     shortest_num(err).s, shortest_num(d->o.ground_tol).s);
+            return 0;
+        }
+        for (f = 0; f < 2; f++) {
+            const int rows = b7_contact_rows(&d->m, f, d->sim.ct.kind[f], d->sim.X, NULL, A, NULL, NULL);
+            int r, j;
+            for (r = 0; r < rows; r++) {
+                double v = 0;
+                for (j = 0; j < B7_NX; j++) v += A[B7_NX * r + j] * d->sim.Xd[j];
+                if (fabs(v) > vel) vel = fabs(v);
+            }
+        }
+        if (!(vel <= d->o.ground_tol)) {
+            snprintf(why, n, "the velocities violate the contacts by %s m/s (more than contact_tolerance = %s per s)",
+                     shortest_num(vel).s, shortest_num(d->o.ground_tol).s);
+            return 0;
+        }
+    }
+    return 1;
 }

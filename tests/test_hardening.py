@@ -150,3 +150,171 @@ def test_foot_without_inertia_names_the_parameters():
     msg = str(e.value)
     assert "parameter I0 = 0" in msg and "sx = 0" in msg and "sz = 0" in msg and "positive definite" not in msg
     S.core("RK", {"I0": 0.0})                # a point-mass foot away from the ankle is fine
+
+
+# ---- item 3: outputs current after fmi2Terminate and in the error state ------------------
+def outputs_from_core(s, left="flat", right="flat"):
+    """FzL, ddq1 at the instance's state and inputs, by the core itself (ctypes, not the FMU)."""
+    X, Xd = s.real(*S.X_NAMES), s.real(*S.XD_NAMES)
+    Xdd, F, _ = S.core().forward_dynamics(X, Xd, s.real(*S.GAMMA), left, right)
+    return {"Xdd": Xdd, "F": F}
+
+
+def test_outputs_after_terminate_follow_the_last_inputs():
+    s = started()
+    for _ in range(10):
+        s.step()
+    s.set(Gamma1=7.0, Gamma3=-2.0)          # no output read in between: they are stale
+    s.fmu.terminate()
+    fd = outputs_from_core(s)
+    got = s.real("FzL", "MyL", "ddq1")
+    np.testing.assert_allclose(got, [fd["F"][1], fd["F"][2], fd["Xdd"][1]], rtol=1e-12, atol=1e-9)
+    s.free()
+
+
+def test_outputs_in_the_error_state_follow_the_kept_values():
+    s = started()
+    s.step()
+    s.set(Gamma1=5.0)
+    with pytest.raises(Exception):
+        s.set(Gamma2=math.nan)              # refused, value kept, instance in the error state
+    assert s.get("Gamma2") == 0.0
+    fd = outputs_from_core(s)
+    np.testing.assert_allclose(s.real("FzL", "ddq1"), [fd["F"][1], fd["Xdd"][1]], rtol=1e-12, atol=1e-9)
+    s.free()
+
+
+def test_outputs_refused_in_the_error_state_before_initialisation():
+    s = S.Slave()
+    with pytest.raises(Exception):
+        s.fmu.setReal([999999], [1.0])      # unknown value reference: error state from instantiated
+    with pytest.raises(Exception):
+        s.get("FzL")
+    assert "not available" in s.errors()[-1] and "fmi2Reset" in s.errors()[-1]
+    assert s.get("m0") == 0.8               # parameters are values, readable
+    s.free()
+
+
+# ---- item 4: a start far off the contacts ---------------------------------------------------
+@pytest.mark.parametrize("start,coordinate", [({"zH": 10.0}, None), ({"q0": 2 * math.pi}, "q0"), ({"zH": 0.2}, None)])
+def test_start_far_off_the_contacts_is_an_error_naming_the_coordinate(start, coordinate):
+    s = S.Slave()
+    s.fmu.setupExperiment()
+    s.fmu.enterInitializationMode()
+    s.set(**start)
+    with pytest.raises(Exception):
+        s.fmu.exitInitializationMode()
+    msg = s.errors()[-1]
+    assert "far off the contacts" in msg and "0.5" in msg, msg
+    named = coordinate or msg.split("would change ")[1].split(" ")[0]
+    assert named in S.X_NAMES and (coordinate is None or named == coordinate), msg
+    s.free()
+
+
+def test_start_near_the_contacts_is_still_projected_with_a_warning():
+    s = S.Slave()
+    s.start({"zH": S.core().default_state()[0][8] + 0.05})
+    assert any("projected" in w for w in s.warnings())
+    assert s.get("constraint_error") <= 1e-12
+    s.free()
+
+
+# ---- item 8: a restored state is validated and its derived constants rebuilt --------------
+HEADER = 32
+
+
+def fnv1a(data: bytes) -> int:
+    h = 14695981039346656037
+    for b in data:
+        h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def with_checksum(body: bytes) -> bytes:
+    return body[:-8] + fnv1a(body[:-8]).to_bytes(8, "little")
+
+
+def genuine(g=9.8123456789):
+    """A blob after 20 steps on the left foot, with g set to a value whose bytes are unique."""
+    s = started(params={"g": g}, contact_right="none")
+    for _ in range(20):
+        s.step()
+    st = s.fmu.getFMUstate()
+    blob = s.fmu.serializeFMUstate(st)
+    s.fmu.freeFMUstate(st)
+    s.free()
+    return blob
+
+
+def offsets_of(blob: bytes, value: float) -> list:
+    pat = np.float64(value).tobytes()
+    out, i = [], blob.find(pat)
+    while i >= 0:
+        out.append(i)
+        i = blob.find(pat, i + 1)
+    return out
+
+
+def restore(blob):
+    s = S.Slave()
+    state = s.fmu.deSerializeFMUstate(blob)
+    s.fmu.setFMUstate(state)
+    s.fmu.freeFMUstate(state)
+    return s
+
+
+def refused(blob, *words):
+    s = S.Slave()
+    with pytest.raises(Exception):
+        s.fmu.deSerializeFMUstate(blob)
+    msg = s.errors()[-1]
+    for w in words:
+        assert w in msg, (w, msg)
+    s.free()
+
+
+def test_crafted_blobs_with_a_valid_checksum_are_refused():
+    blob = genuine()
+    g_at = offsets_of(blob, 9.8123456789)
+    assert len(g_at) == 2                    # the parameter p.g and the model's copy m.p.g
+    bad = bytearray(blob)
+    bad[g_at[0]:g_at[0] + 8] = np.float64(math.nan).tobytes()
+    refused(with_checksum(bytes(bad)), "g = nan", "not a finite number")
+    bad = bytearray(blob)
+    bad[g_at[0]:g_at[0] + 8] = np.float64(1e6).tobytes()
+    refused(with_checksum(bytes(bad)), "parameter g = 1e+06", "physical range")
+    bad = bytearray(blob)
+    bad[HEADER + 4:HEADER + 8] = (100).to_bytes(4, "little", signed=True)     # contact_left
+    refused(with_checksum(bytes(bad)), "contact_left = 100")
+    bad = bytearray(blob)
+    bad[HEADER + 0:HEADER + 4] = (7).to_bytes(4, "little", signed=True)       # knee
+    refused(with_checksum(bytes(bad)), "knee = 7")
+
+
+def test_state_off_its_contacts_is_refused():
+    blob = genuine()
+    s = restore(blob)
+    zH = s.get("zH")
+    s.free()
+    at = offsets_of(blob, zH)
+    bad = bytearray(blob)
+    bad[at[0]:at[0] + 8] = np.float64(zH + 0.01).tobytes()
+    refused(with_checksum(bytes(bad)), "violate the contacts")
+
+
+def test_model_constants_are_rebuilt_from_the_parameters():
+    """The model's copy of g (and so its constants) tampered: the state restores with the constants of
+    its parameters, and runs bit-identically to the genuine state."""
+    blob = genuine()
+    at = offsets_of(blob, 9.8123456789)
+    bad = bytearray(blob)
+    bad[at[1]:at[1] + 8] = np.float64(-50.0).tobytes()
+    runs = []
+    for b in (blob, with_checksum(bytes(bad))):
+        s = restore(b)
+        s.t = s.get("time")
+        for _ in range(20):
+            s.step()
+        runs.append(np.concatenate([s.state(), s.real("FzL", "Ekin")]))
+        s.free()
+    np.testing.assert_array_equal(runs[0], runs[1])

@@ -9,7 +9,8 @@
  *
  * plus the error state: every call that returns fmi2Error leaves the instance in "error", where
  * only fmi2Get*, fmi2SetFMUstate (back to a saved state), fmi2Reset and fmi2FreeInstance remain
- * (fmi2Reset brings it back to "instantiated" with every start value). It checks every call
+ * (fmi2Reset brings it back to "instantiated" with every start value). Getters return outputs of
+ * the current state and inputs in every state they are allowed in, terminated and error too. It checks every call
  * against the state it is made in, checks every value reference, type, causality/variability and
  * value (finite, enumeration item, min/max) before anything is stored (an fmi2Set* call is all or
  * nothing: on error the previous values are kept), logs every error with the instance name and a
@@ -127,7 +128,10 @@ static fmi2Status error(fmu_instance *inst, const char *function, const char *fm
 /* Every API function ends through here: an error moves the instance to the error state. */
 static fmi2Status finish(fmu_instance *inst, fmi2Status status)
 {
-    if (inst && status == fmi2Error) inst->state = FMU_ST_ERROR;
+    if (inst && status == fmi2Error && inst->state != FMU_ST_ERROR) {
+        inst->error_from = inst->state;
+        inst->state = FMU_ST_ERROR;
+    }
     return status;
 }
 
@@ -294,10 +298,27 @@ static fmi2Status get_values(fmu_instance *inst, const char *function, fmu_type 
                          type_name(v->type), type_name(type));
         if (v->causality == FMU_OUTPUT && v->initial == FMU_CALCULATED) need_outputs = 1;
     }
-    /* in the error and terminated states the last values are returned as they are */
-    if (need_outputs && (inst->state == FMU_ST_INITIALIZATION || inst->state == FMU_ST_STEP_COMPLETE)) {
+    /* Computed outputs are always those of the current state and inputs, in every state where they
+     * can be read: stale ones are recomputed, in the terminated and the error states too (an input set
+     * before fmi2Terminate, or the state a failed call left, which is the one before it). In the
+     * error state the model evaluates them as in the state the failing call was made in. */
+    if (need_outputs) {
+        const fmu_machine_state now = inst->state;
+        const fmu_machine_state as = now == FMU_ST_ERROR ? inst->error_from : now;
+        if (as != FMU_ST_INITIALIZATION && as != FMU_ST_STEP_COMPLETE && as != FMU_ST_TERMINATED)
+            return error(inst, function, "computed outputs are not available: the instance entered the error state "
+                         "in state %s, before fmi2EnterInitializationMode (no start values were taken); fmi2Reset it",
+                         state_name(as));
+        inst->state = as;
         status = fmu_model_update_outputs(inst);
+        inst->state = now;
         if (status > fmi2Warning) return status;
+    }
+    for (k = 0; k < nvr; k++) {
+        const fmu_var *v = &fmu_model_tables()->vars[fmu_model_find(vr[k])];
+        if (v->type == FMU_REAL && !isfinite(*real_at(inst, v)))
+            return error(inst, function, "%s = %s: not a finite number at the current state and inputs (refused: "
+                         "no value is returned non-finite)", v->name, shortest_num(*real_at(inst, v)).s);
     }
     for (k = 0; k < nvr; k++) {
         const fmu_var *v = &fmu_model_tables()->vars[fmu_model_find(vr[k])];
@@ -551,6 +572,49 @@ static int machine_state_ok(int32_t s)
     return s == FMU_ST_INSTANTIATED || s == FMU_ST_INITIALIZATION || s == FMU_ST_STEP_COMPLETE || s == FMU_ST_TERMINATED;
 }
 
+/* The content of a state that enters an instance is checked as a setter checks values (a blob
+ * with a recomputed checksum, or an FMUstate whose memory was written to, may hold anything): every
+ * variable of the table (finite, named values, Booleans 0 or 1, min/max, the model's check), then
+ * the model's own check and rebuild (fmu_model_state_restored) in a scratch instance. On success s
+ * holds the rebuilt content. */
+static fmi2Status validate_snapshot(fmu_instance *inst, const char *function, fmu_snapshot *s)
+{
+    const fmu_tables *t = fmu_model_tables();
+    fmu_instance *tmp;
+    char why[600];
+    int i, ok;
+    if (!machine_state_ok(s->machine_state))
+        return error(inst, function, "invalid machine state %ld in the FMU state", (long)s->machine_state);
+    tmp = (fmu_instance *)inst->cb.allocateMemory(1, sizeof *tmp);
+    if (!tmp) return error(inst, function, "out of memory");
+    memcpy(tmp, inst, sizeof *tmp);
+    memcpy(&tmp->data, &s->data, sizeof tmp->data);
+    tmp->state = (fmu_machine_state)s->machine_state;
+    for (i = 0; i < t->n_vars; i++) {
+        const fmu_var *v = &t->vars[i];
+        const double value = v->type == FMU_REAL ? *real_at(tmp, v) : (double)*int_at(tmp, v);
+        const char *bad = NULL;
+        if (v->type == FMU_REAL && !isfinite(value)) bad = "not a finite number";
+        else if (v->enum_type >= 0 && !enum_has(v, (int)value)) bad = "not one of its named values";
+        else if (v->type == FMU_BOOLEAN && value != 0 && value != 1) bad = "a Boolean must be 0 or 1";
+        else if (value < v->min) bad = "below its minimum";
+        else if (value > v->max) bad = "above its maximum";
+        else if (!fmu_model_check_value(tmp, v, value, why, sizeof why)) bad = why;
+        if (bad) {
+            char shown[40];
+            if (v->type == FMU_REAL) snprintf(shown, sizeof shown, "%s", shortest_num(value).s);
+            else snprintf(shown, sizeof shown, "%d", *int_at(tmp, v));
+            inst->cb.freeMemory(tmp);
+            return error(inst, function, "the FMU state holds %s = %s: %s; state refused", v->name, shown, bad);
+        }
+    }
+    ok = fmu_model_state_restored(tmp, why, sizeof why);
+    if (ok) memcpy(&s->data, &tmp->data, sizeof s->data);
+    inst->cb.freeMemory(tmp);
+    if (!ok) return error(inst, function, "the FMU state is inconsistent: %s; state refused", why);
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
     fmu_snapshot *s;
@@ -577,12 +641,21 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     const fmu_snapshot *s = (const fmu_snapshot *)FMUstate;
+    fmu_snapshot *w;
+    fmi2Status status;
     BEGIN(fmi2SetFMUstate, MASK_SetFMUstate);
     if (!snapshot_ok(s) || !machine_state_ok(s->machine_state))
         return finish(inst, error(inst, "fmi2SetFMUstate", "FMUstate %s", s ? "is not an FMU state of this FMU" : "= NULL"));
-    memcpy(&inst->data, &s->data, sizeof inst->data);
-    inst->state = (fmu_machine_state)s->machine_state;
-    return fmi2OK;
+    w = (fmu_snapshot *)inst->cb.allocateMemory(1, sizeof *w);
+    if (!w) return finish(inst, error(inst, "fmi2SetFMUstate", "out of memory"));
+    memcpy(w, s, sizeof *w);
+    status = validate_snapshot(inst, "fmi2SetFMUstate", w);
+    if (status == fmi2OK) {
+        memcpy(&inst->data, &w->data, sizeof inst->data);
+        inst->state = (fmu_machine_state)w->machine_state;
+    }
+    inst->cb.freeMemory(w);
+    return finish(inst, status);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
@@ -629,8 +702,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 {
     const size_t need = sizeof(fmu_snapshot) + sizeof(uint64_t);
     const char *F = "fmi2DeSerializeFMUstate";
-    fmu_snapshot head, *s;
+    fmu_snapshot head, *s, *w;
     uint64_t sum, stored;
+    fmi2Status status;
     BEGIN(fmi2DeSerializeFMUstate, MASK_Serialize);
     if (!serializedState || !FMUstate)
         return finish(inst, error(inst, F, "%s = NULL", serializedState ? "FMUstate" : "serializedState"));
@@ -657,11 +731,17 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     s = (fmu_snapshot *)*FMUstate;
     if (s && !snapshot_ok(s))
         return finish(inst, error(inst, F, "*FMUstate is not an FMU state of %s", MODEL_IDENTIFIER));
-    if (!s) {
+    w = (fmu_snapshot *)inst->cb.allocateMemory(1, sizeof *w);
+    if (!w) return finish(inst, error(inst, F, "out of memory"));
+    memcpy(w, serializedState, sizeof *w);
+    status = validate_snapshot(inst, F, w);
+    if (status == fmi2OK && !s) {
         s = (fmu_snapshot *)inst->cb.allocateMemory(1, sizeof *s);
-        if (!s) return finish(inst, error(inst, F, "out of memory"));
+        if (!s) status = error(inst, F, "out of memory");
     }
-    memcpy(s, serializedState, sizeof *s);
+    if (status == fmi2OK) memcpy(s, w, sizeof *s);
+    inst->cb.freeMemory(w);
+    if (status != fmi2OK) return finish(inst, status);
     *FMUstate = s;
     return fmi2OK;
 }

@@ -81,6 +81,7 @@ typedef struct {
     fmi2CallbackFunctions cb;      /* a copy; allocateMemory/freeMemory replaced by calloc/free if NULL */
     int log_category_on[FMU_LOG_CATEGORIES_MAX];   /* fmi2OK messages of that category are logged */
     fmu_machine_state state;
+    fmu_machine_state error_from;  /* in the error state: the state the failing call was made in */
     int stop_time_defined;
     double stop_time;
     fmu_model_data data;           /* every value of the model: the part an FMU state saves */
@@ -114,6 +115,12 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst);
 fmi2Status fmu_model_update_outputs(fmu_instance *inst);
 /* One communication step of length h (h > 0 and finite, checked by the wrapper). */
 fmi2Status fmu_model_do_step(fmu_instance *inst, double h);
+/* An FMU state entering an instance (fmi2SetFMUstate, fmi2DeSerializeFMUstate), every variable of
+ * which has passed the setters' checks (finite, named values, min/max, fmu_model_check_value):
+ * inst is a scratch instance holding the candidate (its data and machine state). The model checks
+ * the rest of the content (what no variable shows) and rebuilds what derives from the parameters,
+ * trusting nothing it can recompute. Returns 0 with the reason in why to refuse the state. */
+int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n);
 
 #ifdef __cplusplus
 }
