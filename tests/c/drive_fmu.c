@@ -1,0 +1,757 @@
+/*
+ * A C driver of the Biped7 FMU's sources (linked directly, no FMU unpacking): every FMI 2.0 CS call,
+ * every mode, mode switches, FMU state get/set/serialise/deserialise, reset, bad input, plus
+ * fuzzing, random call sequences, two threads and a long run. Built by tests/test_hardening_c.py
+ * with AddressSanitizer + UndefinedBehaviorSanitizer (float-cast-overflow included) and run under
+ * valgrind memcheck; it checks results itself and exits non-zero on any failed check.
+ *
+ *   drive_fmu scenario                   every mode, switch, state, reset and bad input
+ *   drive_fmu fuzz SEED SECONDS          deserialisation fuzzing: random, mutated and checksum-fixed blobs
+ *   drive_fmu random SEED SECONDS        random FMI call sequences on up to three instances
+ *   drive_fmu threads                    two instances in two threads == the same runs one after the other
+ *   drive_fmu long SIM_SECONDS           1 kHz double support under PD control: RSS flat, state finite
+ *   drive_fmu bench N                    N doSteps of 1 ms (flat/flat, then none/none): us per step
+ *
+ * A watchdog (alarm) ends a run that hangs: any single call above CALL_LIMIT s is a failure.
+ * Build: cc -std=c99 -I fmu_src -I fmu_src/core -I fmu_src/fmi -I <guid dir> -I <fmi headers>
+ *        tests/c/drive_fmu.c fmu_src/core/[all .c] fmu_src/fmi/fmi2_cs.c fmu_src/biped7_fmu.c -lm -lpthread
+ */
+#define _POSIX_C_SOURCE 200809L
+#include "fmu_model.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#define CALL_LIMIT 5.0   /* s: no single FMI call may take longer (the watchdog's unit) */
+
+static int n_fail;
+#define CHECK(cond, ...)                                                              \
+    do {                                                                              \
+        if (!(cond)) {                                                                \
+            n_fail++;                                                                 \
+            fprintf(stderr, "CHECK failed (%s:%d): ", __FILE__, __LINE__);            \
+            fprintf(stderr, __VA_ARGS__);                                             \
+            fputc('\n', stderr);                                                      \
+        }                                                                             \
+    } while (0)
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* ---- instances with a log book ---------------------------------------------------------- */
+typedef struct { int errors, warnings; char last[2048]; int verbose; } logbook;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...)
+{
+    logbook *b = (logbook *)env;
+    (void)category;
+    if (!b) return;
+    if (status >= fmi2Error) b->errors++;
+    if (status == fmi2Warning) b->warnings++;
+    snprintf(b->last, sizeof b->last, "%s", message);
+    if (b->verbose) fprintf(stderr, "[%s %d] %s\n", name, (int)status, message);
+}
+
+typedef struct { fmi2CallbackFunctions cb; logbook log; fmi2Component c; } inst_t;
+
+static void *alloc_(size_t n, size_t s) { return calloc(n, s); }
+
+static int make(inst_t *I, const char *name)
+{
+    memset(I, 0, sizeof *I);
+    I->log.verbose = getenv("DRIVE_VERBOSE") != NULL;
+    I->cb.logger = logger;
+    I->cb.allocateMemory = alloc_;
+    I->cb.freeMemory = free;
+    I->cb.componentEnvironment = &I->log;
+    I->c = fmi2Instantiate(name, fmi2CoSimulation, MODEL_GUID, "", &I->cb, fmi2False, fmi2False);
+    return I->c != NULL;
+}
+
+static void drop(inst_t *I) { if (I->c) fmi2FreeInstance(I->c); I->c = NULL; }
+
+static const fmu_var *var(const char *name)
+{
+    const fmu_tables *t = fmu_model_tables();
+    int i;
+    for (i = 0; i < t->n_vars; i++) if (strcmp(t->vars[i].name, name) == 0) return &t->vars[i];
+    fprintf(stderr, "no variable %s\n", name);
+    exit(2);
+}
+
+static fmi2Status set_r(inst_t *I, const char *n, double v) { fmi2ValueReference r = var(n)->vr; return fmi2SetReal(I->c, &r, 1, &v); }
+static fmi2Status set_i(inst_t *I, const char *n, int v) { fmi2ValueReference r = var(n)->vr; return fmi2SetInteger(I->c, &r, 1, &v); }
+static double get_r(inst_t *I, const char *n)
+{
+    fmi2ValueReference r = var(n)->vr;
+    double v = NAN;
+    if (fmi2GetReal(I->c, &r, 1, &v) > fmi2Warning) return NAN;
+    return v;
+}
+
+static const char *const GAMMA[6] = {"Gamma1", "Gamma2", "Gamma3", "Gamma4", "Gamma5", "Gamma6"};
+static const char *const XN[18] = {"q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH",
+                                   "dq0", "dq1", "dq2", "dq3", "dq4", "dq5", "dq6", "dxH", "dzH"};
+
+/* Every variable read (Real, Integer, Boolean); a Real returned with fmi2OK/Warning must be finite.
+ * Returns the worst status; values appended to out (if not NULL, room for n_vars doubles). */
+static fmi2Status read_all(inst_t *I, double *out)
+{
+    const fmu_tables *t = fmu_model_tables();
+    fmi2Status worst = fmi2OK;
+    int i;
+    for (i = 0; i < t->n_vars; i++) {
+        const fmu_var *v = &t->vars[i];
+        fmi2Status st;
+        double x = 0;
+        if (v->type == FMU_REAL) {
+            st = fmi2GetReal(I->c, &v->vr, 1, &x);
+            if (st <= fmi2Warning) CHECK(isfinite(x), "%s = %g returned with status %d", v->name, x, (int)st);
+        } else if (v->type == FMU_BOOLEAN) {
+            fmi2Boolean b = 0;
+            st = fmi2GetBoolean(I->c, &v->vr, 1, &b);
+            x = b;
+        } else {
+            fmi2Integer k = 0;
+            st = fmi2GetInteger(I->c, &v->vr, 1, &k);
+            x = k;
+        }
+        if (out) out[i] = x;
+        if (st > worst) worst = st;
+        if (st > fmi2Warning) break;   /* the instance is in the error state now: stop reading */
+    }
+    return worst;
+}
+
+static double foot_angle(int kind) { return kind == B7_HEEL ? 0.25 : kind == B7_TOE ? -0.25 : 0.0; }
+
+/* setup, parameters, start pose for the contacts, initialisation */
+static fmi2Status start(inst_t *I, int knee, int left, int right)
+{
+    fmi2Status s = fmi2SetupExperiment(I->c, fmi2False, 0, 0.0, fmi2False, 0);
+    if (s <= fmi2Warning) s = set_i(I, "knee", knee);
+    if (s <= fmi2Warning) s = set_i(I, "contact_left", left);
+    if (s <= fmi2Warning) s = set_i(I, "contact_right", right);
+    if (s <= fmi2Warning) s = fmi2EnterInitializationMode(I->c);
+    if (s <= fmi2Warning) s = set_r(I, "q0", foot_angle(left));
+    if (s <= fmi2Warning) s = set_r(I, "q5", foot_angle(right));
+    if (s <= fmi2Warning) s = fmi2ExitInitializationMode(I->c);
+    return s;
+}
+
+static fmi2Status steps(inst_t *I, int n, double h, int torques)
+{
+    int k, j;
+    for (k = 0; k < n; k++) {
+        const double t = fmu_model_time(&((fmu_instance *)I->c)->data);
+        fmi2Status s;
+        if (torques)
+            for (j = 0; j < 6; j++) set_r(I, GAMMA[j], 2.0 * sin(7.0 * t + j) * (j % 2 ? 1 : -1));
+        s = fmi2DoStep(I->c, t, h, fmi2True);
+        if (s > fmi2Warning) return s;
+    }
+    return fmi2OK;
+}
+
+static double t_of(inst_t *I) { return fmu_model_time(&((fmu_instance *)I->c)->data); }
+
+/* ---- scenario -------------------------------------------------------------------------- */
+static void expect_error(inst_t *I, fmi2Status s, const char *word, const char *what)
+{
+    CHECK(s == fmi2Error, "%s: status %d, expected fmi2Error", what, (int)s);
+    CHECK(!word || strstr(I->log.last, word), "%s: message \"%s\" lacks \"%s\"", what, I->log.last, word);
+    fmi2Reset(I->c);
+}
+
+static void serialize_roundtrip(inst_t *A, inst_t *B, const char *what)
+{
+    fmi2FMUstate st = NULL, st2 = NULL;
+    size_t size = 0;
+    fmi2Byte *buf;
+    double va[512], vb[512];
+    CHECK(fmi2GetFMUstate(A->c, &st) == fmi2OK, "%s: get state", what);
+    CHECK(fmi2SerializedFMUstateSize(A->c, st, &size) == fmi2OK && size > 0, "%s: size", what);
+    buf = (fmi2Byte *)malloc(size);
+    CHECK(fmi2SerializeFMUstate(A->c, st, buf, size) == fmi2OK, "%s: serialize", what);
+    CHECK(fmi2SerializeFMUstate(A->c, st, buf, size - 1) == fmi2Error, "%s: short buffer accepted", what);
+    fmi2Reset(A->c);
+    CHECK(fmi2SetFMUstate(A->c, st) == fmi2OK, "%s: set state back", what);
+    CHECK(fmi2DeSerializeFMUstate(B->c, buf, size, &st2) == fmi2OK, "%s: deserialize: %s", what, B->log.last);
+    CHECK(fmi2SetFMUstate(B->c, st2) == fmi2OK, "%s: set deserialized state: %s", what, B->log.last);
+    if (fmu_model_tables()->n_vars <= 512 && t_of(A) == t_of(B)) {
+        const int nv = fmu_model_tables()->n_vars;
+        if (((fmu_instance *)A->c)->state == FMU_ST_STEP_COMPLETE) {
+            steps(A, 3, 1e-3, 1);
+            steps(B, 3, 1e-3, 1);
+        }
+        read_all(A, va);
+        read_all(B, vb);
+        CHECK(memcmp(va, vb, (size_t)nv * sizeof va[0]) == 0, "%s: deserialized instance differs", what);
+    }
+    fmi2FreeFMUstate(A->c, &st);
+    fmi2FreeFMUstate(B->c, &st2);
+    CHECK(st == NULL && st2 == NULL, "%s: free state", what);
+    free(buf);
+}
+
+static void scenario(void)
+{
+    inst_t A, B;
+    int knee, left, right, k, n_modes = 0, n_singular = 0;
+    double v[512];
+    CHECK(make(&A, "A") && make(&B, "B"), "instantiate");
+    /* every mode, both knees: steps with torques, outputs, state round trip, terminate, reset */
+    for (knee = 1; knee <= 2; knee++)
+        for (left = 0; left <= 3; left++)
+            for (right = 0; right <= 3; right++) {
+                char what[64];
+                fmi2Status s;
+                snprintf(what, sizeof what, "knee %d mode (%d, %d)", knee, left, right);
+                fmi2Reset(A.c);
+                fmi2Reset(B.c);
+                s = start(&A, knee, left, right);
+                CHECK(s <= fmi2Warning, "%s: start: %s", what, A.log.last);
+                CHECK(start(&B, knee, left, right) <= fmi2Warning, "%s: start B", what);
+                s = steps(&A, 15, 1e-3, 1);
+                /* a foot may lose its footing under these torques: a singular mode is reported, not a crash */
+                if (s > fmi2Warning) { fmi2Reset(A.c); n_singular++; continue; }
+                n_modes++;
+                steps(&B, 15, 1e-3, 1);
+                read_all(&A, v);
+                serialize_roundtrip(&A, &B, what);
+                CHECK(fmi2Terminate(A.c) == fmi2OK, "%s: terminate", what);
+                read_all(&A, NULL);
+                CHECK(fmi2DoStep(A.c, t_of(&A), 1e-3, fmi2True) == fmi2Error, "%s: step after terminate", what);
+            }
+    printf("scenario: %d of 32 modes stepped, state round trip and terminate; %d lost their footing (reported)\n",
+           n_modes, n_singular);
+    CHECK(n_modes >= 24, "only %d modes could be stepped", n_modes);
+    /* mode switches from double support */
+    fmi2Reset(A.c);
+    CHECK(start(&A, 2, 1, 1) == fmi2OK, "start flat/flat");
+    steps(&A, 5, 1e-3, 0);
+    CHECK(set_i(&A, "contact_right", 0) == fmi2OK, "lift the right foot");
+    CHECK(set_i(&A, "contact_right", 1) == fmi2OK, "right foot down again (still on the ground): %s", A.log.last);
+    CHECK(set_i(&A, "contact_left", 2) == fmi2OK, "left flat -> heel");
+    CHECK(set_i(&A, "contact_left", 3) == fmi2OK, "heel -> toe of a flat foot: %s", A.log.last);
+    steps(&A, 5, 1e-3, 0);
+    CHECK(set_i(&A, "contact_left", 1) == fmi2Error && strstr(A.log.last, "contact_left = flat"), "toe -> flat with the heel up: %s",
+          A.log.last);
+    fmi2Reset(A.c);
+    CHECK(start(&A, 1, 1, 0) == fmi2OK, "start flat/none");
+    set_r(&A, "Gamma4", 3.0);
+    steps(&A, 100, 1e-3, 0);
+    CHECK(set_i(&A, "contact_right", 1) == fmi2Error && strstr(A.log.last, "the ground"), "flat while off the ground: %s", A.log.last);
+    fmi2Reset(A.c);
+    /* get and set the state across a mode switch: continues bit-identically */
+    {
+        fmi2FMUstate st = NULL;
+        double x1[18], x2[18];
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        steps(&A, 10, 1e-3, 1);
+        fmi2GetFMUstate(A.c, &st);
+        for (k = 0; k < 2; k++) {
+            int j;
+            set_i(&A, "contact_right", 0);
+            steps(&A, 20, 1e-3, 1);
+            for (j = 0; j < 18; j++) (k ? x2 : x1)[j] = get_r(&A, XN[j]);
+            fmi2SetFMUstate(A.c, st);
+        }
+        CHECK(memcmp(x1, x2, sizeof x1) == 0, "state restored across a mode switch differs");
+        fmi2FreeFMUstate(A.c, &st);
+    }
+    /* bad input: each an fmi2Error with a reason, never a crash */
+    {
+        fmi2ValueReference bad = 999999, vr = var("Gamma1")->vr, vk = var("knee")->vr;
+        double nanv = NAN, x = 0;
+        int i7 = 7;
+        fmi2Boolean b = 0;
+        fmi2String str = NULL;
+        fmi2FMUstate st = NULL;
+        fmi2Byte junk[64] = {0};
+        fmi2Reset(A.c);
+        expect_error(&A, fmi2DoStep(A.c, 0, 1e-3, fmi2True), "not allowed", "doStep before init");
+        expect_error(&A, fmi2GetReal(A.c, &vr, 1, &x), "not allowed", "get in instantiated");
+        expect_error(&A, fmi2SetReal(A.c, &bad, 1, &x), "unknown value reference", "unknown vr");
+        expect_error(&A, fmi2SetReal(A.c, &vr, 1, &nanv), "Gamma1", "NaN torque");
+        expect_error(&A, fmi2SetInteger(A.c, &vk, 1, &i7), "knee", "knee 7");
+        expect_error(&A, fmi2SetReal(A.c, &vk, 1, &x), "Integer", "wrong type");
+        expect_error(&A, fmi2SetReal(A.c, NULL, 3, &x), "NULL", "NULL vr");
+        expect_error(&A, fmi2SetString(A.c, &vr, 1, &str), "String", "string");
+        expect_error(&A, fmi2GetBoolean(A.c, &vr, 1, &b), NULL, "bool of a real (instantiated)");
+        expect_error(&A, fmi2GetFMUstate(A.c, NULL), "NULL", "NULL FMUstate");
+        expect_error(&A, fmi2DeSerializeFMUstate(A.c, junk, sizeof junk, &st), "bytes", "short blob");
+        expect_error(&A, fmi2DeSerializeFMUstate(A.c, NULL, 10, &st), "NULL", "NULL blob");
+        expect_error(&A, fmi2ExitInitializationMode(A.c), "not allowed", "exit before enter");
+        expect_error(&A, fmi2GetDirectionalDerivative(A.c, NULL, 0, NULL, 0, NULL, NULL), "not provided", "directional derivative");
+        CHECK(fmi2DoStep(NULL, 0, 1e-3, fmi2True) == fmi2Error, "NULL component");
+        CHECK(fmi2Instantiate("X", fmi2CoSimulation, "{wrong}", "", &A.cb, 0, 0) == NULL, "wrong GUID instantiated");
+        CHECK(fmi2Instantiate("X", fmi2ModelExchange, MODEL_GUID, "", &A.cb, 0, 0) == NULL, "ME instantiated");
+        CHECK(fmi2Instantiate(NULL, fmi2CoSimulation, MODEL_GUID, "", &A.cb, 0, 0) == NULL, "NULL name instantiated");
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        expect_error(&A, fmi2DoStep(A.c, t_of(&A), 0.0, fmi2True), "communicationStepSize", "h = 0");
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        expect_error(&A, fmi2DoStep(A.c, t_of(&A), NAN, fmi2True), "communicationStepSize", "h = NaN");
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        expect_error(&A, fmi2DoStep(A.c, t_of(&A) + 1, 1e-3, fmi2True), "currentCommunicationPoint", "wrong point");
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        expect_error(&A, set_r(&A, "m0", 2.0), "fixed parameter", "fixed parameter after init");
+        /* the defects of issue 10, as regressions */
+        fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
+        fmi2EnterInitializationMode(A.c);
+        set_r(&A, "xH", 1e308);
+        expect_error(&A, fmi2ExitInitializationMode(A.c), "xH", "xH = 1e308");
+        fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
+        set_r(&A, "hp", 1e308);
+        fmi2EnterInitializationMode(A.c);
+        expect_error(&A, fmi2ExitInitializationMode(A.c), "parameter hp", "hp = 1e308");
+        fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
+        set_r(&A, "I0", 0); set_r(&A, "sx", 0); set_r(&A, "sz", 0);
+        fmi2EnterInitializationMode(A.c);
+        expect_error(&A, fmi2ExitInitializationMode(A.c), "parameter I0", "I0 = sx = sz = 0");
+        fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
+        fmi2EnterInitializationMode(A.c);
+        set_r(&A, "zH", 10.0);
+        expect_error(&A, fmi2ExitInitializationMode(A.c), "far off the contacts", "zH = 10");
+        /* outputs after terminate follow the inputs set before it */
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        steps(&A, 3, 1e-3, 0);
+        x = get_r(&A, "FzL");
+        set_r(&A, "Gamma1", 20.0);
+        fmi2Terminate(A.c);
+        CHECK(get_r(&A, "FzL") != x, "FzL after terminate is stale (%g)", x);
+        /* error state: getters still work on the kept values */
+        fmi2Reset(A.c);
+        CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
+        set_r(&A, "Gamma1", 5.0);
+        set_r(&A, "Gamma2", NAN);
+        CHECK(((fmu_instance *)A.c)->state == FMU_ST_ERROR, "error state");
+        read_all(&A, NULL);
+        CHECK(fmi2DoStep(A.c, t_of(&A), 1e-3, fmi2True) == fmi2Error, "step in the error state");
+        fmi2Reset(A.c);
+    }
+    drop(&A);
+    drop(&B);
+}
+
+/* ---- fuzzing the deserialisation ----------------------------------------------------------- */
+static uint64_t rng_state;
+static uint64_t rnd(void)
+{
+    /* splitmix64: reproducible from the seed on every platform */
+    uint64_t z = (rng_state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+static double urand(void) { return (rnd() >> 11) * (1.0 / 9007199254740992.0); }
+
+static uint64_t fnv1a(const unsigned char *b, size_t n)
+{
+    uint64_t h = 14695981039346656037ull;
+    size_t i;
+    for (i = 0; i < n; i++) { h ^= b[i]; h *= 1099511628211ull; }
+    return h;
+}
+
+static double worst_call;
+static double timed_step(inst_t *I, double h)
+{
+    const double t0 = now();
+    fmi2DoStep(I->c, t_of(I), h, fmi2True);
+    return now() - t0;
+}
+
+/* the genuine blobs to mutate: several machine states and modes */
+static size_t genuine_blobs(unsigned char **blobs, int max)
+{
+    inst_t A;
+    int k = 0, modes[6][3] = {{2, 1, 1}, {1, 1, 0}, {2, 2, 3}, {1, 0, 0}, {2, 3, 1}, {1, 1, 2}};
+    size_t size = 0;
+    make(&A, "gen");
+    for (k = 0; k < max && k < 8; k++) {
+        fmi2FMUstate st = NULL;
+        fmi2Reset(A.c);
+        if (k == 6) fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);                 /* instantiated */
+        else if (k == 7) { fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0); fmi2EnterInitializationMode(A.c); }
+        else { start(&A, modes[k][0], modes[k][1], modes[k][2]); steps(&A, 10, 1e-3, 1); }
+        fmi2GetFMUstate(A.c, &st);
+        fmi2SerializedFMUstateSize(A.c, st, &size);
+        blobs[k] = (unsigned char *)malloc(size);
+        fmi2SerializeFMUstate(A.c, st, (fmi2Byte *)blobs[k], size);
+        fmi2FreeFMUstate(A.c, &st);
+    }
+    drop(&A);
+    return size;
+}
+
+static void fuzz(uint64_t seed, double seconds)
+{
+    static const double special[] = {NAN, INFINITY, -INFINITY, 0.0, -0.0, 1.0, -1.0, 1e308, -1e308, 5e-324,
+                                     1e-300, 1e10, -1e10, 1e6, 100.0, 1e-3, 2.0, 3.0, 1e-14, 0.5};
+    unsigned char *blobs[8], *b;
+    const size_t size = genuine_blobs(blobs, 8);
+    const size_t body = size - 8;
+    long n = 0, accepted = 0, stepped = 0, skipped = 0, flips = 0;
+    const double t_end = now() + seconds;
+    inst_t I;
+    rng_state = seed;
+    b = (unsigned char *)malloc(size + 16);
+    make(&I, "fuzz");
+    while (now() < t_end) {
+        const int kind = (int)(rnd() % 10);
+        const unsigned char *g = blobs[rnd() % 8];
+        size_t len = size, i;
+        int fix = 1, m, nm;
+        fmi2FMUstate st = NULL;
+        fmi2Status s;
+        memcpy(b, g, size);
+        if (kind == 0) {            /* random bytes */
+            for (i = 0; i < size; i++) b[i] = (unsigned char)rnd();
+            fix = rnd() % 2;
+        } else if (kind == 1) {     /* truncated or padded */
+            len = (size_t)(rnd() % (size + 16));
+            for (i = size; i < len; i++) b[i] = (unsigned char)rnd();
+            fix = 0;
+        } else if (kind == 2) {     /* one bit flipped, checksum not fixed: must be refused */
+            i = (size_t)(rnd() % size);
+            b[i] ^= (unsigned char)(1u << (rnd() % 8));
+            fix = 0;
+            flips++;
+        } else {                    /* body mutants with the checksum recomputed */
+            nm = 1 + (int)(rnd() % (kind < 6 ? 2 : 8));
+            for (m = 0; m < nm; m++) {
+                const size_t pos = 32 + (size_t)(rnd() % (body - 40));
+                if (rnd() % 2) {
+                    const double d = rnd() % 3 ? special[rnd() % (sizeof special / sizeof special[0])]
+                                               : (urand() - 0.5) * pow(10.0, (double)(rnd() % 40) - 20);
+                    memcpy(b + (pos & ~(size_t)7), &d, 8);
+                } else if (rnd() % 2) {
+                    const int32_t k = (int32_t)(rnd() % 2 ? (int64_t)(rnd() % 8) - 2 : (int32_t)rnd());
+                    memcpy(b + (pos & ~(size_t)3), &k, 4);
+                } else {
+                    b[pos] = (unsigned char)rnd();
+                }
+            }
+        }
+        if (fix && len == size) {
+            const uint64_t h = fnv1a(b, body);
+            memcpy(b + body, &h, 8);
+        }
+        n++;
+        s = fmi2DeSerializeFMUstate(I.c, (fmi2Byte *)b, len, &st);
+        if (kind == 2) CHECK(s == fmi2Error, "a blob with a flipped bit was accepted");
+        if (s == fmi2OK) {
+            accepted++;
+            s = fmi2SetFMUstate(I.c, st);
+            CHECK(s == fmi2OK, "deserialized state refused by fmi2SetFMUstate: %s", I.log.last);
+            if (s == fmi2OK) {
+                read_all(&I, NULL);
+                if (((fmu_instance *)I.c)->state == FMU_ST_STEP_COMPLETE) {
+                    /* Bounding the work of one doStep (internal steps, huge torques) is the step loop's
+                     * (issue 10 items 2 and 5, another branch): states that need more than 1e5 internal
+                     * steps for 1 ms are not stepped here, and counted. */
+                    double gmax = 0, dt;
+                    int j;
+                    for (j = 0; j < 6; j++) gmax = fmax(gmax, fabs(get_r(&I, GAMMA[j])));
+                    if (get_r(&I, "solver_max_step") < 1e-8 || gmax > 1e4 || fabs(t_of(&I)) > 1e6) {
+                        skipped++;
+                    } else {
+                        dt = timed_step(&I, 1e-3);
+                        if (dt > worst_call) worst_call = dt;
+                        CHECK(dt < CALL_LIMIT, "doStep on a restored state took %.1f s", dt);
+                        stepped++;
+                        read_all(&I, NULL);
+                    }
+                }
+            }
+            fmi2FreeFMUstate(I.c, &st);
+        }
+        if (((fmu_instance *)I.c)->state == FMU_ST_ERROR || rnd() % 16 == 0) fmi2Reset(I.c);
+    }
+    printf("fuzz: seed %llu, %ld blobs (%ld bit flips), %ld accepted, %ld stepped, %ld not stepped "
+           "(work bound of items 2/5), slowest doStep %.3f s\n",
+           (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_call);
+    drop(&I);
+    for (n = 0; n < 8; n++) free(blobs[n]);
+    free(b);
+}
+
+/* ---- random call sequences ------------------------------------------------------------------- */
+static double random_value(const fmu_var *v)
+{
+    static const double special[] = {NAN, INFINITY, -1.0, 0.0, 1e308, -5.0, 1e-20, 0.5, 2.0, 7.0};
+    const uint64_t r = rnd() % 8;
+    double start = 0;
+    if (v->type != FMU_REAL) return (double)((int64_t)(rnd() % 6) - 1);
+    if (r == 0) return special[rnd() % (sizeof special / sizeof special[0])];
+    /* near the start values: a fresh instance's (the table's start expressions) */
+    {
+        fmu_model_data d;
+        fmu_model_start_values(&d);
+        start = *(const double *)((const char *)&d + v->offset);
+        if (!isfinite(start)) start = 0;
+    }
+    if (strncmp(v->name, "Gamma", 5) == 0) return (urand() - 0.5) * 40;
+    return start * (1 + (urand() - 0.5) * (r < 4 ? 0.02 : 0.5)) + (urand() - 0.5) * (r < 6 ? 0.01 : 0.2);
+}
+
+static void random_calls(uint64_t seed, double seconds)
+{
+    inst_t I[3];
+    fmi2FMUstate saved[3] = {NULL, NULL, NULL};
+    const fmu_tables *t = fmu_model_tables();
+    const double t_end = now() + seconds;
+    long calls = 0, errors = 0;
+    int k;
+    rng_state = seed;
+    for (k = 0; k < 3; k++) make(&I[k], k == 0 ? "r0" : k == 1 ? "r1" : "r2");
+    while (now() < t_end) {
+        inst_t *X = &I[rnd() % 3];
+        const int op = (int)(rnd() % 20);
+        const double t0 = now();
+        fmi2Status s = fmi2OK;
+        const int st_i = (int)(X - I);
+        if (!X->c) { make(X, "again"); continue; }
+        /* out of the error state half the time, so that sequences get deep */
+        if (((fmu_instance *)X->c)->state == FMU_ST_ERROR && rnd() % 2) { fmi2Reset(X->c); continue; }
+        switch (op) {
+        case 0: s = fmi2SetupExperiment(X->c, rnd() % 2, pow(10.0, -(double)(rnd() % 16)), (urand() - 0.5) * 10, rnd() % 2, 5 + urand() * 100); break;
+        case 1: s = fmi2EnterInitializationMode(X->c); break;
+        case 2: s = fmi2ExitInitializationMode(X->c); break;
+        case 3: case 4: case 5: {
+            const double hs[] = {1e-3, 1e-3, 1e-4, 5e-3, 0.02, 0.0, -1e-3, NAN, 1e-15, 3.3e-4};
+            const double h = hs[rnd() % 10];
+            const double tt = rnd() % 8 ? t_of(X) : t_of(X) + 1;
+            s = fmi2DoStep(X->c, tt, h, fmi2True);
+            break;
+        }
+        case 6: case 7: case 8: {
+            const fmu_var *v = &t->vars[rnd() % (unsigned)t->n_vars];
+            const double val = random_value(v);
+            if (v->type == FMU_REAL) s = fmi2SetReal(X->c, &v->vr, 1, &val);
+            else if (v->type == FMU_BOOLEAN) { fmi2Boolean b = val != 0; s = fmi2SetBoolean(X->c, &v->vr, 1, &b); }
+            else { fmi2Integer i = (fmi2Integer)val; s = fmi2SetInteger(X->c, &v->vr, 1, &i); }
+            break;
+        }
+        case 9: case 10: s = read_all(X, NULL); break;
+        case 11: s = fmi2Terminate(X->c); break;
+        case 12: s = fmi2Reset(X->c); break;
+        case 13: if (saved[st_i]) fmi2FreeFMUstate(X->c, &saved[st_i]); s = fmi2GetFMUstate(X->c, &saved[st_i]); break;
+        case 14: if (saved[st_i]) s = fmi2SetFMUstate(X->c, saved[st_i]); break;
+        case 15: {
+            fmi2FMUstate st = NULL, st2 = NULL;
+            size_t size = 0;
+            s = fmi2GetFMUstate(X->c, &st);
+            if (s == fmi2OK && fmi2SerializedFMUstateSize(X->c, st, &size) == fmi2OK) {
+                fmi2Byte *buf = (fmi2Byte *)malloc(size);
+                if (fmi2SerializeFMUstate(X->c, st, buf, size) == fmi2OK) {
+                    inst_t *Y = &I[rnd() % 3];
+                    if (Y->c && fmi2DeSerializeFMUstate(Y->c, buf, size, &st2) == fmi2OK) {
+                        fmi2SetFMUstate(Y->c, st2);
+                        fmi2FreeFMUstate(Y->c, &st2);
+                    }
+                }
+                free(buf);
+            }
+            if (st) fmi2FreeFMUstate(X->c, &st);
+            break;
+        }
+        case 16: { int c2 = (int)(rnd() % 5); s = set_i(X, rnd() % 2 ? "contact_left" : "contact_right", c2 == 4 ? 9 : c2); break; }
+        case 17: s = fmi2SetDebugLogging(X->c, rnd() % 2, 0, NULL); break;
+        case 18: { fmi2Real r; s = fmi2GetRealStatus(X->c, fmi2LastSuccessfulTime, &r); break; }
+        case 19:
+            if (rnd() % 4 == 0) {
+                if (saved[st_i]) fmi2FreeFMUstate(X->c, &saved[st_i]);
+                drop(X);
+            }
+            break;
+        }
+        calls++;
+        if (s == fmi2Error) errors++;
+        {
+            const double dt = now() - t0;
+            if (dt > worst_call) worst_call = dt;
+            CHECK(dt < CALL_LIMIT, "call %d took %.1f s", op, dt);
+        }
+    }
+    for (k = 0; k < 3; k++) {
+        if (I[k].c && saved[k]) fmi2FreeFMUstate(I[k].c, &saved[k]);
+        drop(&I[k]);
+    }
+    printf("random: seed %llu, %ld calls, %ld errors, slowest call %.3f s\n", (unsigned long long)seed, calls, errors, worst_call);
+}
+
+/* ---- two threads --------------------------------------------------------------------------- */
+typedef struct { int knee, left, right, n; double out[512]; fmi2Status status; } job_t;
+
+static void *run_job(void *arg)
+{
+    job_t *j = (job_t *)arg;
+    inst_t I;
+    make(&I, "thread");
+    j->status = start(&I, j->knee, j->left, j->right);
+    if (j->status <= fmi2Warning) j->status = steps(&I, j->n, 1e-3, 1);
+    if (j->status <= fmi2Warning) {
+        set_i(&I, "contact_right", 0);
+        j->status = steps(&I, j->n, 1e-3, 1);
+    }
+    read_all(&I, j->out);
+    drop(&I);
+    return NULL;
+}
+
+static void threads(void)
+{
+    job_t a = {2, 1, 1, 500, {0}, fmi2OK}, b = {1, 1, 2, 500, {0}, fmi2OK}, a1 = a, b1 = b;
+    pthread_t ta, tb;
+    const size_t nv = (size_t)fmu_model_tables()->n_vars;
+    run_job(&a1);
+    run_job(&b1);
+    pthread_create(&ta, NULL, run_job, &a);
+    pthread_create(&tb, NULL, run_job, &b);
+    pthread_join(ta, NULL);
+    pthread_join(tb, NULL);
+    CHECK(a.status <= fmi2Warning && b.status <= fmi2Warning, "threaded runs failed");
+    CHECK(memcmp(a.out, a1.out, nv * sizeof(double)) == 0, "thread A differs from the sequential run");
+    CHECK(memcmp(b.out, b1.out, nv * sizeof(double)) == 0, "thread B differs from the sequential run");
+    printf("threads: two instances in two threads bit-identical to sequential (%zu variables each)\n", nv);
+}
+
+/* ---- a long run -------------------------------------------------------------------------------- */
+static long rss_kb(void)
+{
+    long pages = 0, res = 0;
+    FILE *f = fopen("/proc/self/statm", "r");
+    if (!f) return -1;
+    if (fscanf(f, "%ld %ld", &pages, &res) != 2) res = -1;
+    fclose(f);
+    return res < 0 ? -1 : res * (sysconf(_SC_PAGESIZE) / 1024);
+}
+
+static void long_run(double sim_seconds)
+{
+    static const char *const TH[6] = {"th1", "th2", "th3", "th4", "th5", "th6"};
+    static const char *const DTH[6] = {"dth1", "dth2", "dth3", "dth4", "dth5", "dth6"};
+    inst_t I;
+    double th0[6], x[18], wall;
+    long k, n = (long)(sim_seconds * 1000 + 0.5), rss_a = 0, rss_b;
+    int j;
+    make(&I, "long");
+    CHECK(start(&I, 2, 1, 1) == fmi2OK, "start");
+    for (j = 0; j < 6; j++) th0[j] = get_r(&I, TH[j]);
+    wall = now();
+    for (k = 0; k < n; k++) {
+        /* PD on the actuator coordinates around the start pose, with a slow sway of the hips */
+        const double sway = 0.05 * sin(3.141592653589793 * k * 1e-3);
+        fmi2ValueReference vr[12];
+        double y[12], g[6];
+        for (j = 0; j < 6; j++) { vr[j] = var(TH[j])->vr; vr[6 + j] = var(DTH[j])->vr; }
+        if (fmi2GetReal(I.c, vr, 12, y) > fmi2Warning) break;
+        for (j = 0; j < 6; j++) {
+            const double ref = th0[j] + ((j == 2 || j == 3) ? sway : 0);
+            g[j] = -400 * (y[j] - ref) - 20 * y[6 + j];
+            vr[j] = var(GAMMA[j])->vr;
+        }
+        fmi2SetReal(I.c, vr, 6, g);
+        if (fmi2DoStep(I.c, k * 1e-3, 1e-3, fmi2True) > fmi2Warning) break;
+        if (k == n / 10) rss_a = rss_kb();
+    }
+    wall = now() - wall;
+    rss_b = rss_kb();
+    CHECK(k == n, "long run stopped at step %ld: %s", k, I.log.last);
+    for (j = 0; j < 18; j++) { x[j] = get_r(&I, XN[j]); CHECK(isfinite(x[j]), "%s not finite", XN[j]); }
+    CHECK(rss_b - rss_a <= 64, "RSS grew by %ld kB between 10%% and the end", rss_b - rss_a);
+    CHECK(fabs(x[8] - 0.856) < 0.2 && get_r(&I, "constraint_error") < 1e-9, "the robot did not stay standing: zH = %g", x[8]);
+    printf("long: %.0f s simulated at 1 kHz in %.2f s wall (%.2f us per step incl. I/O), RSS %ld kB -> %ld kB, "
+           "zH = %.6f, constraint_error %.2g\n",
+           sim_seconds, wall, 1e6 * wall / (double)n, rss_a, rss_b, x[8], get_r(&I, "constraint_error"));
+    drop(&I);
+}
+
+/* ---- one 1 ms doStep, timed (benchmarks/) -------------------------------------------------------- */
+/* us per fmi2DoStep of 1 ms at default accuracy (only the doStep calls are timed), standing under the
+ * PD control of long_run (flat/flat) or in free flight from the default pose with joint rates (none/none) */
+static void bench(long n)
+{
+    static const int modes[2][2] = {{1, 1}, {0, 0}};
+    static const char *const TH[6] = {"th1", "th2", "th3", "th4", "th5", "th6"};
+    static const char *const DTH[6] = {"dth1", "dth2", "dth3", "dth4", "dth5", "dth6"};
+    int m, j;
+    for (m = 0; m < 2; m++) {
+        inst_t I;
+        double best = 1e9, th0[6];
+        fmi2Integer steps_done = 0;
+        fmi2ValueReference vr[12], vg[6], vs = var("solver_steps")->vr;
+        int rep;
+        long k;
+        for (j = 0; j < 6; j++) { vr[j] = var(TH[j])->vr; vr[6 + j] = var(DTH[j])->vr; vg[j] = var(GAMMA[j])->vr; }
+        make(&I, "bench");
+        for (rep = 0; rep < 5; rep++) {
+            double spent = 0;
+            fmi2Reset(I.c);
+            fmi2SetupExperiment(I.c, 0, 0, 0, 0, 0);
+            set_i(&I, "knee", 1);
+            set_i(&I, "contact_left", modes[m][0]);
+            set_i(&I, "contact_right", modes[m][1]);
+            fmi2EnterInitializationMode(I.c);
+            if (m == 1) { set_r(&I, "dq1", 1.0); set_r(&I, "dq3", -1.0); set_r(&I, "dq6", 0.5); set_r(&I, "g", 0.0); }
+            fmi2ExitInitializationMode(I.c);
+            for (j = 0; j < 6; j++) th0[j] = get_r(&I, TH[j]);
+            for (k = 0; k < n; k++) {
+                double y[12], g[6], t0;
+                if (m == 0) {
+                    fmi2GetReal(I.c, vr, 12, y);
+                    for (j = 0; j < 6; j++) g[j] = -400 * (y[j] - th0[j]) - 20 * y[6 + j];
+                    fmi2SetReal(I.c, vg, 6, g);
+                }
+                t0 = now();
+                if (fmi2DoStep(I.c, k * 1e-3, 1e-3, fmi2True) > fmi2Warning) { CHECK(0, "bench step failed: %s", I.log.last); break; }
+                spent += now() - t0;
+            }
+            spent /= (double)n;
+            if (spent < best) best = spent;
+        }
+        fmi2GetInteger(I.c, &vs, 1, &steps_done);
+        printf("doStep %s: %.3f us per 1 ms step (CK, default accuracy, %ld steps, %.2f internal steps each, best of 5)\n",
+               m == 0 ? "flat/flat" : "none/none", 1e6 * best, n, (double)steps_done / (double)n);
+        drop(&I);
+    }
+}
+
+static void on_alarm(int sig)
+{
+    (void)sig;
+    fprintf(stderr, "watchdog: the run exceeded its time budget (a call hangs)\n");
+    _exit(3);
+}
+
+int main(int argc, char **argv)
+{
+    const char *mode = argc > 1 ? argv[1] : "scenario";
+    const uint64_t seed = argc > 2 ? strtoull(argv[2], NULL, 10) : 1;
+    const double seconds = argc > 3 ? atof(argv[3]) : 5;
+    signal(SIGALRM, on_alarm);
+    if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); }
+    else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); fuzz(seed, seconds); }
+    else if (strcmp(mode, "random") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); random_calls(seed, seconds); }
+    else if (strcmp(mode, "threads") == 0) { alarm(300); threads(); }
+    else if (strcmp(mode, "long") == 0) { long_run(argc > 2 ? atof(argv[2]) : 600); }
+    else if (strcmp(mode, "bench") == 0) { bench(argc > 2 ? atol(argv[2]) : 20000); }
+    else { fprintf(stderr, "usage: drive_fmu scenario|fuzz SEED S|random SEED S|threads|long SIM_S|bench N\n"); return 2; }
+    if (n_fail) fprintf(stderr, "%d checks failed\n", n_fail);
+    else printf("%s: all checks passed\n", mode);
+    return n_fail ? 1 : 0;
+}

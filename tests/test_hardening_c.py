@@ -1,0 +1,118 @@
+"""The FMU's sources driven from C (tests/c/drive_fmu.c): under AddressSanitizer +
+UndefinedBehaviorSanitizer (float-cast-overflow included) and valgrind memcheck, deserialisation
+fuzzing and random FMI call sequences with a watchdog, two threads, a long run.
+
+CI budget: a fixed seed and a few tens of seconds each. Longer runs, by environment variable:
+
+    BIPED7_FUZZ_SECONDS=600 BIPED7_RANDOM_SECONDS=600 BIPED7_FUZZ_SEED=7 .venv/bin/python -m pytest tests/test_hardening_c.py
+    BIPED7_LONG_SECONDS=3600 ...    (simulated seconds of the long run; 600 in CI)
+
+or the driver directly (build/drive/drive_asan fuzz SEED SECONDS; see its header)."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+import fmu_support as S
+
+ROOT = S.ROOT
+OUT = ROOT / "build" / "drive"
+FUZZ_SECONDS = float(os.environ.get("BIPED7_FUZZ_SECONDS", "20"))
+RANDOM_SECONDS = float(os.environ.get("BIPED7_RANDOM_SECONDS", "15"))
+SEED = int(os.environ.get("BIPED7_FUZZ_SEED", "1"))
+LONG_SECONDS = float(os.environ.get("BIPED7_LONG_SECONDS", "600"))
+SANITIZE = ["-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+
+
+def sources():
+    src = [ROOT / "tests" / "c" / "drive_fmu.c", *sorted((ROOT / "fmu_src" / "core").glob("*.c")),
+           ROOT / "fmu_src" / "fmi" / "fmi2_cs.c", ROOT / "fmu_src" / "biped7_fmu.c"]
+    return [str(p) for p in src]
+
+
+def includes():
+    import fmpy
+    S.fmu_path()                                    # builds the FMU, which writes the GUID header
+    gen = ROOT / "build" / "fmu" / "gen"
+    assert (gen / "biped7_fmu_guid.h").is_file()
+    dirs = [ROOT / "fmu_src", ROOT / "fmu_src" / "core", ROOT / "fmu_src" / "fmi", gen,
+            Path(fmpy.__file__).resolve().parent / "c-code"]
+    return ["-I" + str(d) for d in dirs]
+
+
+def build(name, flags):
+    OUT.mkdir(parents=True, exist_ok=True)
+    exe = OUT / name
+    cmd = ["cc", "-std=c99", "-g", "-Wall", "-Wextra", *flags, *includes(), "-o", str(exe), *sources(), "-lm", "-lpthread"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+@pytest.fixture(scope="module")
+def asan():
+    return build("drive_asan", ["-O1", *SANITIZE])
+
+
+@pytest.fixture(scope="module")
+def plain():
+    return build("drive_plain", ["-O1"])
+
+
+@pytest.fixture(scope="module")
+def fast():
+    return build("drive_O2", ["-O2"])
+
+
+def drive(exe, *args, wrapper=(), timeout=600, env=None):
+    e = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1",
+             UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1", **(env or {}))
+    r = subprocess.run([*wrapper, str(exe), *map(str, args)], capture_output=True, text=True, timeout=timeout, env=e)
+    print(r.stdout)
+    reports = [line for line in r.stderr.splitlines()
+               if "runtime error" in line or "Sanitizer" in line or "CHECK failed" in line or "watchdog" in line]
+    assert r.returncode == 0 and not reports, (r.returncode, "\n".join(reports) or r.stderr[-3000:])
+    return r.stdout
+
+
+def test_scenario_under_sanitizers(asan):
+    """Every mode of both knees, switches, state get/set/serialise, terminate, reset, bad input: the
+    driver's own checks pass and ASan/UBSan/LeakSanitizer report nothing."""
+    out = drive(asan, "scenario")
+    assert "32 of 32 modes" in out
+
+
+def test_deserialize_fuzzing_under_sanitizers(asan):
+    out = drive(asan, "fuzz", SEED, FUZZ_SECONDS, timeout=FUZZ_SECONDS + 120)
+    blobs = int(out.split(" blobs")[0].split(", ")[-1])
+    assert blobs > 1000, out
+
+
+def test_random_call_sequences_under_sanitizers(asan):
+    out = drive(asan, "random", SEED, RANDOM_SECONDS, timeout=RANDOM_SECONDS + 120)
+    assert int(out.split(" calls")[0].split(", ")[-1]) > 10000, out
+
+
+def test_valgrind_memcheck(plain):
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed: memcheck of the C driver NOT run")
+    vg = ["valgrind", "-q", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
+          "--show-leak-kinds=all"]
+    drive(plain, "scenario", wrapper=vg)
+    drive(plain, "random", SEED + 1, 3, wrapper=vg)
+    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg)
+
+
+def test_two_threads_bit_identical_to_sequential(fast):
+    drive(fast, "threads")
+
+
+def test_long_run_memory_flat_state_finite(fast):
+    """10 simulated minutes at 1 kHz standing under PD control with a hip sway: finite state, on the
+    contacts, resident memory unchanged from 10 % to the end."""
+    out = drive(fast, "long", LONG_SECONDS, timeout=max(300, LONG_SECONDS))
+    assert "simulated at 1 kHz" in out
