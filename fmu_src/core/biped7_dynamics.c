@@ -47,6 +47,10 @@ static b7_status check_finite(const double *v, int n, const char *prefix, const 
                               char *reason, size_t rn)
 {
     int i;
+    double any = 0;
+    /* fast path: 0 * v is 0 for every finite v and NaN otherwise */
+    for (i = 0; i < n; i++) any += 0 * v[i];
+    if (any == 0) return B7_OK;
     for (i = 0; i < n; i++) {
         if (!isfinite(v[i])) {
             if (names) b7_reason(reason, rn, "%s%s = %s: not a finite number", prefix, names[i], shortest_num(v[i]).s);
@@ -284,11 +288,8 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
     /* r = B Gamma - H - Q;  c = -A_c' X' */
-    for (i = 0; i < B7_NX; i++) {
-        double bg = 0;
-        for (j = 0; j < B7_NU; j++) bg += m->B[B7_NU * i + j] * Gamma[j];
-        r[i] = bg - e.HQ[i];
-    }
+    b7_apply_input(m, Gamma, r);
+    for (i = 0; i < B7_NX; i++) r[i] -= e.HQ[i];
     for (i = 0; i < e.S.n; i++) c[i] = -e.S.adot[i];
     if (kkt_solve(e.L, &e.S, r, c, out->Xdd, lam, &out->rank) != B7_OK)
         return singular(reason, n, "constrained dynamics singular (dependent contact rows with incompatible accelerations)", left, right, X);

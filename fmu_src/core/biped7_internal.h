@@ -22,6 +22,7 @@ typedef struct {
 
 void b7_trig_eval(const b7_model *m, const double X[B7_NX], b7_trig *t);
 void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd, double *D, double *H, double *Q);
+void b7_apply_input(const b7_model *m, const double G[B7_NU], double f[B7_NX]);   /* f = B G */
 void b7_leg_eval(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd, int foot, b7_leg *L);
 /* The contact kinds are valid and X (and Xd, if not NULL) finite; the reason names the culprit. */
 b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX], const double *Xd,
@@ -40,8 +41,9 @@ static inline void b7_reason(char *buf, size_t n, const char *fmt, ...)
 
 /* ---- small dense linear algebra (biped7_linalg.c) ---- */
 /* Cholesky D = L L^T of the 9x9 inertia matrix, using its arrowhead profile (legs and trunk couple
- * only through xH, zH), so L has the pattern of D: no fill-in. L row-major, lower. Returns 0 if
- * D is not positive definite. */
+ * only through xH, zH), so L has the pattern of D: no fill-in. L row-major, lower; only its pattern
+ * is written, plus the reciprocals of its diagonal in the upper triangle (for the solves): read L
+ * only through the two solves. Returns 0 if D is not positive definite. */
 int b7_chol9(const double D[81], double L[81]);
 void b7_chol9_solve_L(const double L[81], double x[9]);   /* x <- L^{-1} x */
 void b7_chol9_solve_Lt(const double L[81], double x[9]);  /* x <- L^{-T} x */

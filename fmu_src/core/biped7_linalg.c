@@ -7,8 +7,10 @@
 /* Leaf blocks of the arrowhead: left leg {q0 q1 q2}, right leg {q3 q4 q5}, trunk {q6}; the base
  * {xH zH} (rows 7, 8) couples with everything. An arrowhead matrix whose dense rows come last has a
  * Cholesky factor with the same pattern (no fill-in), so only the leaf blocks and the two base rows
- * are computed. */
-static const int blk_start[3] = {0, 3, 6}, blk_len[3] = {3, 3, 1};
+ * are computed. The solves, the hot loop of every constrained evaluation, are unrolled for this
+ * pattern and multiply by the reciprocals of the diagonal, which the factorisation keeps in the
+ * (otherwise unused) upper triangle: INV(i) = 1 / L_ii. */
+#define INV(i) ((i) < 8 ? 9 * (i) + 8 : 7)   /* (i, 8) for i < 8, and (0, 7) for i = 8: above the diagonal */
 
 /* One leaf block of n = 1 or 3 rows at o, and the two base rows' entries in its columns. */
 static int chol_leaf(const double D[81], double L[81], int o, int n)
@@ -17,6 +19,7 @@ static int chol_leaf(const double D[81], double L[81], int o, int n)
     const double l00 = D[10 * o] > 0 ? sqrt(D[10 * o]) : 0;
     if (!(l00 > 0)) return 0;
     L[10 * o] = l00;
+    L[INV(o)] = 1 / l00;
     if (n == 3) {
         const double l10 = D[9 * (o + 1) + o] / l00, l20 = D[9 * (o + 2) + o] / l00;
         const double d11 = D[10 * (o + 1)] - l10 * l10;
@@ -29,6 +32,8 @@ static int chol_leaf(const double D[81], double L[81], int o, int n)
         l22 = sqrt(d22);
         L[9 * (o + 1) + o] = l10; L[10 * (o + 1)] = l11;
         L[9 * (o + 2) + o] = l20; L[9 * (o + 2) + o + 1] = l21; L[10 * (o + 2)] = l22;
+        L[INV(o + 1)] = 1 / l11;
+        L[INV(o + 2)] = 1 / l22;
         for (r = 7; r < 9; r++) {
             const double a0 = D[9 * r + o] / l00;
             const double a1 = (D[9 * r + o + 1] - a0 * l10) / l11;
@@ -45,7 +50,7 @@ int b7_chol9(const double D[81], double L[81])
 {
     double s77, s78, s88;
     int k;
-    memset(L, 0, 81 * sizeof L[0]);
+    /* only the pattern of D and the reciprocals are written, and only they are read: no memset */
     if (!chol_leaf(D, L, 0, 3) || !chol_leaf(D, L, 3, 3) || !chol_leaf(D, L, 6, 1)) return 0;
     /* the base block: Schur complement of the leaves, 2 x 2 */
     s77 = D[70]; s78 = D[79]; s88 = D[80];
@@ -56,46 +61,58 @@ int b7_chol9(const double D[81], double L[81])
     }
     if (!(s77 > 0)) return 0;
     L[70] = sqrt(s77);
-    L[79] = s78 / L[70];
+    L[INV(7)] = 1 / L[70];
+    L[79] = s78 * L[INV(7)];
     s88 -= L[79] * L[79];
     if (!(s88 > 0)) return 0;
     L[80] = sqrt(s88);
+    L[INV(8)] = 1 / L[80];
     return 1;
+}
+
+/* forward substitution in a 3-row leaf block at o, accumulating into the base rows */
+static inline void fwd3(const double L[81], double x[9], int o, double *s7, double *s8)
+{
+    const double x0 = x[o] * L[INV(o)];
+    const double x1 = (x[o + 1] - L[9 * (o + 1) + o] * x0) * L[INV(o + 1)];
+    const double x2 = (x[o + 2] - L[9 * (o + 2) + o] * x0 - L[9 * (o + 2) + o + 1] * x1) * L[INV(o + 2)];
+    x[o] = x0; x[o + 1] = x1; x[o + 2] = x2;
+    *s7 -= L[63 + o] * x0 + L[64 + o] * x1 + L[65 + o] * x2;
+    *s8 -= L[72 + o] * x0 + L[73 + o] * x1 + L[74 + o] * x2;
 }
 
 void b7_chol9_solve_L(const double L[81], double x[9])
 {
-    int b, i, k;
     double s7 = x[7], s8 = x[8];
-    for (b = 0; b < 3; b++) {
-        const int o = blk_start[b], nb = blk_len[b];
-        /* a block with a zero right-hand side stays zero (a contact row touches one leg only) */
-        if (x[o] == 0 && (nb == 1 || (x[o + 1] == 0 && x[o + 2] == 0))) continue;
-        for (i = o; i < o + nb; i++) {
-            double sum = x[i];
-            for (k = o; k < i; k++) sum -= L[9 * i + k] * x[k];
-            x[i] = sum / L[9 * i + i];
-            s7 -= L[63 + i] * x[i];
-            s8 -= L[72 + i] * x[i];
-        }
+    /* a block with a zero right-hand side stays zero (a contact row touches one leg only) */
+    if (x[0] != 0 || x[1] != 0 || x[2] != 0) fwd3(L, x, 0, &s7, &s8);
+    if (x[3] != 0 || x[4] != 0 || x[5] != 0) fwd3(L, x, 3, &s7, &s8);
+    if (x[6] != 0) {
+        x[6] *= L[INV(6)];
+        s7 -= L[69] * x[6];
+        s8 -= L[78] * x[6];
     }
-    x[7] = s7 / L[70];
-    x[8] = (s8 - L[79] * x[7]) / L[80];
+    x[7] = s7 * L[INV(7)];
+    x[8] = (s8 - L[79] * x[7]) * L[INV(8)];
+}
+
+/* back substitution in a 3-row leaf block at o, the base rows x7, x8 known */
+static inline void back3(const double L[81], double x[9], int o)
+{
+    const double x2 = (x[o + 2] - L[65 + o] * x[7] - L[74 + o] * x[8]) * L[INV(o + 2)];
+    const double x1 = (x[o + 1] - L[64 + o] * x[7] - L[73 + o] * x[8] - L[9 * (o + 2) + o + 1] * x2) * L[INV(o + 1)];
+    const double x0 = (x[o] - L[63 + o] * x[7] - L[72 + o] * x[8] - L[9 * (o + 1) + o] * x1 - L[9 * (o + 2) + o] * x2)
+                    * L[INV(o)];
+    x[o] = x0; x[o + 1] = x1; x[o + 2] = x2;
 }
 
 void b7_chol9_solve_Lt(const double L[81], double x[9])
 {
-    int b, i, k;
-    x[8] /= L[80];
-    x[7] = (x[7] - L[79] * x[8]) / L[70];
-    for (b = 0; b < 3; b++) {
-        const int o = blk_start[b], nb = blk_len[b];
-        for (i = o + nb - 1; i >= o; i--) {
-            double sum = x[i] - L[63 + i] * x[7] - L[72 + i] * x[8];
-            for (k = i + 1; k < o + nb; k++) sum -= L[9 * k + i] * x[k];
-            x[i] = sum / L[9 * i + i];
-        }
-    }
+    x[8] *= L[INV(8)];
+    x[7] = (x[7] - L[79] * x[8]) * L[INV(7)];
+    back3(L, x, 0);
+    back3(L, x, 3);
+    x[6] = (x[6] - L[69] * x[7] - L[78] * x[8]) * L[INV(6)];
 }
 
 void b7_svd_jacobi(int rows, int cols, double *W, double *sigma, double *V)

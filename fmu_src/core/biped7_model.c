@@ -165,13 +165,24 @@ void b7_default_state(const b7_model *m, double X[B7_NX], double Xd[B7_NX])
 
 void b7_trig_eval(const b7_model *m, const double X[B7_NX], b7_trig *t)
 {
+    /* sin and cos of one angle side by side, unrolled: the compiler makes each pair one sincos call */
+    double x[7];
     int i;
-    for (i = 0; i < 7; i++) { t->s[i] = sin(X[i]); t->c[i] = cos(X[i]); }
+    for (i = 0; i < 7; i++) x[i] = X[i];   /* X may alias t: read it once */
+#define SC(i) (t->s[i] = sin(x[i]), t->c[i] = cos(x[i]))
+    SC(0); SC(1); SC(2); SC(3); SC(4); SC(5); SC(6);
+#undef SC
     /* gamma1 = (r1 q1 + r2 q2)/rho, gamma2 = (r1 q4 + r2 q3)/rho: the angle of C2 -> C1 */
     t->g[0] = m->w1 * X[1] + m->w2 * X[2];
     t->g[1] = m->w1 * X[4] + m->w2 * X[3];
-    t->sg[0] = sin(t->g[0]); t->cg[0] = cos(t->g[0]);
-    t->sg[1] = sin(t->g[1]); t->cg[1] = cos(t->g[1]);
+    if (m->w2 == 0) {
+        /* CK: gamma = q_shin (w1 = 1), already at hand (it multiplies r = 0 everywhere) */
+        t->sg[0] = t->s[1]; t->cg[0] = t->c[1];
+        t->sg[1] = t->s[4]; t->cg[1] = t->c[4];
+    } else {
+        t->sg[0] = sin(t->g[0]); t->cg[0] = cos(t->g[0]);
+        t->sg[1] = sin(t->g[1]); t->cg[1] = cos(t->g[1]);
+    }
 }
 
 /* sin(a - b), cos(a - b) from the cached values */
@@ -319,6 +330,20 @@ void b7_input_matrix(const b7_model *m, double B[B7_NX * B7_NU])
     BS(6, 6, -1);
     BS(7, 3, 1);  BS(7, 4, 1);
 #undef BS
+}
+
+/* B Gamma without the zeros of B (b7_input_matrix): the same sums, in the same order. */
+void b7_apply_input(const b7_model *m, const double G[B7_NU], double f[B7_NX])
+{
+    const double c = m->c;
+    f[0] = -G[0];
+    f[1] = G[0] + -c * G[1];
+    f[2] = c * G[1] + -G[2];
+    f[3] = -G[3] + c * G[4];
+    f[4] = -c * G[4] + G[5];
+    f[5] = -G[5];
+    f[6] = G[2] + G[3];
+    f[7] = f[8] = 0;
 }
 
 /* ---- legs: the ankle and its derivatives (model_spec sections 1, 8, 9) --------------------- */
