@@ -16,32 +16,34 @@
 static int chol_leaf(const double D[81], double L[81], int o, int n)
 {
     int r;
-    const double l00 = D[10 * o] > 0 ? sqrt(D[10 * o]) : 0;
+    const double l00 = D[10 * o] > 0 ? sqrt(D[10 * o]) : 0, i00 = 1 / l00;
     if (!(l00 > 0)) return 0;
     L[10 * o] = l00;
-    L[INV(o)] = 1 / l00;
+    L[INV(o)] = i00;
     if (n == 3) {
-        const double l10 = D[9 * (o + 1) + o] / l00, l20 = D[9 * (o + 2) + o] / l00;
+        const double l10 = D[9 * (o + 1) + o] * i00, l20 = D[9 * (o + 2) + o] * i00;
         const double d11 = D[10 * (o + 1)] - l10 * l10;
-        double l11, l21, d22, l22;
+        double l11, i11, l21, d22, l22, i22;
         if (!(d11 > 0)) return 0;
         l11 = sqrt(d11);
-        l21 = (D[9 * (o + 2) + o + 1] - l20 * l10) / l11;
+        i11 = 1 / l11;
+        l21 = (D[9 * (o + 2) + o + 1] - l20 * l10) * i11;
         d22 = D[10 * (o + 2)] - l20 * l20 - l21 * l21;
         if (!(d22 > 0)) return 0;
         l22 = sqrt(d22);
+        i22 = 1 / l22;
         L[9 * (o + 1) + o] = l10; L[10 * (o + 1)] = l11;
         L[9 * (o + 2) + o] = l20; L[9 * (o + 2) + o + 1] = l21; L[10 * (o + 2)] = l22;
-        L[INV(o + 1)] = 1 / l11;
-        L[INV(o + 2)] = 1 / l22;
+        L[INV(o + 1)] = i11;
+        L[INV(o + 2)] = i22;
         for (r = 7; r < 9; r++) {
-            const double a0 = D[9 * r + o] / l00;
-            const double a1 = (D[9 * r + o + 1] - a0 * l10) / l11;
-            const double a2 = (D[9 * r + o + 2] - a0 * l20 - a1 * l21) / l22;
+            const double a0 = D[9 * r + o] * i00;
+            const double a1 = (D[9 * r + o + 1] - a0 * l10) * i11;
+            const double a2 = (D[9 * r + o + 2] - a0 * l20 - a1 * l21) * i22;
             L[9 * r + o] = a0; L[9 * r + o + 1] = a1; L[9 * r + o + 2] = a2;
         }
     } else {
-        for (r = 7; r < 9; r++) L[9 * r + o] = D[9 * r + o] / l00;
+        for (r = 7; r < 9; r++) L[9 * r + o] = D[9 * r + o] * i00;
     }
     return 1;
 }

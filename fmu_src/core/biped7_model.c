@@ -207,11 +207,15 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
     const double l1p = m->l1p, l2p = m->l2p, r1 = m->r1, r2 = m->r2, rho = m->rho;
     const double mk = m->mk, b1 = m->b1, b2 = m->b2;
 
-    /* model_spec section 3: S0(a) = sx sin(a - q0) + sz cos(a - q0), C0(a) = dS0/da; S5, C5 for q5 */
-#define S0(sa, ca) (sx * SD(sa, ca, s[0], c[0]) + sz * CD(sa, ca, s[0], c[0]))
-#define C0(sa, ca) (sx * CD(sa, ca, s[0], c[0]) - sz * SD(sa, ca, s[0], c[0]))
-#define S5(sa, ca) (sx * SD(sa, ca, s[5], c[5]) + sz * CD(sa, ca, s[5], c[5]))
-#define C5(sa, ca) (sx * CD(sa, ca, s[5], c[5]) - sz * SD(sa, ca, s[5], c[5]))
+    /* model_spec section 3: S0(a) = sx sin(a - q0) + sz cos(a - q0), C0(a) = dS0/da; S5, C5 for q5.
+     * Expanded once: S0(a) = sin a P0 + cos a N0, C0(a) = cos a P0 - sin a N0 with
+     * P0 = sx cos q0 + sz sin q0 and N0 = sz cos q0 - sx sin q0 (the foot CoM's offset turned by q0). */
+    const double P0 = sx * c[0] + sz * s[0], N0 = sz * c[0] - sx * s[0];
+    const double P5 = sx * c[5] + sz * s[5], N5 = sz * c[5] - sx * s[5];
+#define S0(sa, ca) ((sa) * P0 + (ca) * N0)
+#define C0(sa, ca) ((ca) * P0 - (sa) * N0)
+#define S5(sa, ca) ((sa) * P5 + (ca) * N5)
+#define C5(sa, ca) ((ca) * P5 - (sa) * N5)
 
     /* angle differences that occur (RK names: alpha2 = gamma1 - q2, alpha3 = q1 - gamma1,
      * alpha4 = q4 - gamma2, alpha5 = gamma2 - q3) */
@@ -229,8 +233,8 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         /* seed: D12 (CK) reads right only with a double negative: m0 l1 (sx sin th1 + sz cos th1) */
         DS(1, 2, m0 * (l1p * S0(s[1], c[1]) + r1 * S0(sg1, cg1)));
         DS(1, 3, m0 * (l2p * S0(s[2], c[2]) + r2 * S0(sg1, cg1)));
-        DS(1, 8, m0 * (sz * c[0] - sx * s[0]));
-        DS(1, 9, m0 * (sx * c[0] + sz * s[0]));
+        DS(1, 8, m0 * N0);
+        DS(1, 9, m0 * P0);
         DS(2, 2, m->K1 + 2 * r1 * b1 * ca3);
         /* seed: D23RK prints m0 (l1 + s1) r2 where (m0 l1 + m1 s1) r2 is meant */
         DS(2, 3, b1 * l2p * c12 + mk * r1 * l2p * ca2 + b1 * r2 * ca3 + mk * r1 * r2);
@@ -252,8 +256,8 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         DS(5, 9, b1 * s[4] + mk * r1 * sg2);
         DS(6, 6, m->J0);
         /* seed: D68 (CK) reads right only with a double negative: m0 (sz cos q5 - sx sin q5) */
-        DS(6, 8, m0 * (sz * c[5] - sx * s[5]));
-        DS(6, 9, m0 * (sx * c[5] + sz * s[5]));
+        DS(6, 8, m0 * N5);
+        DS(6, 9, m0 * P5);
         DS(7, 7, m->J3);
         DS(7, 8, -m3 * s3 * c[6]);
         DS(7, 9, -m3 * s3 * s[6]);
@@ -290,21 +294,21 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         /* seed: printed as "H2RK", and with alpha5 where alpha6 = gamma2 - q5 is meant */
         H[5] = m0 * (l2p * dq[3] * C5(s[3], c[3]) + l1p * dq[4] * C5(s[4], c[4]) + rdg2 * C5(sg2, cg2));
         H[6] = 0;
-        H[7] = -m0 * dq[0] * (sx * c[0] + sz * s[0]) - b1 * (dq[1] * s[1] + dq[4] * s[4])
+        H[7] = -m0 * dq[0] * P0 - b1 * (dq[1] * s[1] + dq[4] * s[4])
              - b2 * (dq[2] * s[2] + dq[3] * s[3]) - mk * (rdg1 * sg1 + rdg2 * sg2)
-             - m0 * dq[5] * (sx * c[5] + sz * s[5]) + m3 * s3 * dq[6] * s[6];
-        H[8] = m0 * dq[0] * (sz * c[0] - sx * s[0]) + b1 * (dq[1] * c[1] + dq[4] * c[4])
+             - m0 * dq[5] * P5 + m3 * s3 * dq[6] * s[6];
+        H[8] = m0 * dq[0] * N0 + b1 * (dq[1] * c[1] + dq[4] * c[4])
              + b2 * (dq[2] * c[2] + dq[3] * c[3]) + mk * (rdg1 * cg1 + rdg2 * cg2)
-             + m0 * dq[5] * (sz * c[5] - sx * s[5]) - m3 * s3 * dq[6] * c[6];
+             + m0 * dq[5] * N5 - m3 * s3 * dq[6] * c[6];
     }
 
     if (Q) {
-        Q[0] = m0 * g * (sx * c[0] + sz * s[0]);
+        Q[0] = m0 * g * P0;
         Q[1] = g * (b1 * s[1] + mk * r1 * sg1);
         Q[2] = g * (b2 * s[2] + mk * r2 * sg1);
         Q[3] = g * (b2 * s[3] + mk * r2 * sg2);
         Q[4] = g * (b1 * s[4] + mk * r1 * sg2);
-        Q[5] = m0 * g * (sx * c[5] + sz * s[5]);
+        Q[5] = m0 * g * P5;
         Q[6] = -m3 * s3 * g * s[6];     /* seed: Q7 lost its minus sign */
         Q[7] = 0;
         Q[8] = m->M * g;
