@@ -11,7 +11,8 @@
  *              and against the least chain of MuJoCo's functions that gives qacc (mj_minimal);
  *   flat foot: b7_forward_dynamics(flat, none), exact (KKT), against mj_forward with a weld equality
  *              between the left foot and the world, which MuJoCo's soft-constraint solver handles
- *              (regularised: not the same answer, see the "soft" line of the output).
+ *              (regularised: not the same answer, see the "soft" line of the output);
+ *   two flat feet: b7_forward_dynamics(flat, flat) against mj_forward with both feet welded.
  * Before timing, the program checks that MuJoCo holds the same robot: D = T^T M T (mj_fullM) and,
  * in flight, qacc = T X'' (mj_forward, the pipeline and mj_minimal).
  * Output: one "key value" per line. */
@@ -58,7 +59,7 @@ int main(int argc, char **argv)
     double D[81], M[81], TXdd[9], emax = 0, escale = 0;
     double qacc_min[9], work[9];
     double t_b7_flight = 1e30, t_mj_flight = 1e30, t_mj_pipe = 1e30, t_mj_min = 1e30;
-    double t_b7_flat = 1e30, t_mj_flat = 1e30;
+    double t_b7_flat = 1e30, t_mj_flat = 1e30, t_b7_flat2 = 1e30, t_mj_flat2 = 1e30;
     int foot, i, rep;
     const int flight_flags = mjDSBL_CONTACT | mjDSBL_EQUALITY | mjDSBL_CONSTRAINT;
     const int flat_flags = mjDSBL_CONTACT;
@@ -78,8 +79,8 @@ int main(int argc, char **argv)
         fprintf(stderr, "mj_loadXML: %s\n", err);
         return 1;
     }
-    if (m->nv != 9 || m->nq != 9 || m->neq != 1) {
-        fprintf(stderr, "MuJoCo model: nq %ld nv %ld neq %ld, expected 9 9 1\n", (long)m->nq, (long)m->nv,
+    if (m->nv != 9 || m->nq != 9 || m->neq != 2) {
+        fprintf(stderr, "MuJoCo model: nq %ld nv %ld neq %ld, expected 9 9 2\n", (long)m->nq, (long)m->nv,
                 (long)m->neq);
         return 1;
     }
@@ -105,22 +106,33 @@ int main(int argc, char **argv)
     for (i = 0; i < 9; i++) emax = fmax(emax, fabs(qacc_min[i] - TXdd[i]));
     printf("check_flight_qacc %.3e\n", emax / escale);
 
-    /* ---- the weld at the flat state: relpose = the world's pose in the foot's frame, so the
+    /* ---- the welds at the flat state: relpose = the world's pose in the foot's frame, so the
      * constraint holds there (position and, Xd_flat being projected, velocity) ---- */
     m->opt.disableflags = flat_flags;
     set_state(m, d, &s, s.Xd_flat);
     mj_kinematics(m, d);
-    foot = mj_name2id(m, mjOBJ_BODY, "foot_left");
-    if (foot < 0 || m->eq_type[0] != mjEQ_WELD || m->eq_obj1id[0] != foot) {
-        fprintf(stderr, "MuJoCo model: the equality is not a weld of foot_left\n");
-        return 1;
-    }
-    {
-        double *ed = m->eq_data, negx[3];
-        for (i = 0; i < 3; i++) negx[i] = -d->xpos[3 * foot + i];
+    for (i = 0; i < 2; i++) {
+        double *ed = m->eq_data + mjNEQDATA * i, negx[3];
+        int j;
+        foot = mj_name2id(m, mjOBJ_BODY, i == 0 ? "foot_left" : "foot_right");
+        if (foot < 0 || m->eq_type[i] != mjEQ_WELD || m->eq_obj1id[i] != foot) {
+            fprintf(stderr, "MuJoCo model: equality %d is not a weld of foot_%s\n", i, i ? "right" : "left");
+            return 1;
+        }
+        for (j = 0; j < 3; j++) negx[j] = -d->xpos[3 * foot + j];
         mju_mulMatTVec3(ed + 3, d->xmat + 9 * foot, negx);
         mju_negQuat(ed + 6, d->xquat + 4 * foot);
     }
+    /* two flat feet: both welds hold at the state with Xd_flat2 */
+    set_state(m, d, &s, s.Xd_flat2);
+    mj_forward(m, d);
+    {
+        double viol = 0;
+        for (i = 0; i < d->nefc; i++) viol = fmax(viol, fmax(fabs(d->efc_pos[i]), fabs(d->efc_vel[i])));
+        printf("flat2_weld_violation %.3e\n", viol);
+    }
+    d->eq_active[1] = 0;   /* one flat foot: the right weld off */
+    set_state(m, d, &s, s.Xd_flat);
     mj_forward(m, d);
     b7_forward_dynamics(&bm, s.X, s.Xd_flat, s.G, B7_FLAT, B7_NONE, &r_flat, NULL, 0);
     bench_map(&s, r_flat.Xdd, TXdd);
@@ -199,6 +211,25 @@ int main(int argc, char **argv)
             g_sink += d->qacc[0];
         }
         t_mj_flat = fmin(t_mj_flat, bench_now() - t0);
+
+        t0 = bench_now();
+        for (k = 0; k < n; k++) {
+            X[7] = x0 + 1e-9 * (double)(k & 1023);
+            b7_forward_dynamics(&bm, X, s.Xd_flat2, s.G, B7_FLAT, B7_FLAT, &r, NULL, 0);
+            g_sink += r.Xdd[0];
+        }
+        t_b7_flat2 = fmin(t_b7_flat2, bench_now() - t0);
+
+        d->eq_active[1] = 1;
+        set_state(m, d, &s, s.Xd_flat2);
+        t0 = bench_now();
+        for (k = 0; k < n; k++) {
+            d->qpos[0] = q0 + 1e-9 * (double)(k & 1023);
+            mj_forward(m, d);
+            g_sink += d->qacc[0];
+        }
+        t_mj_flat2 = fmin(t_mj_flat2, bench_now() - t0);
+        d->eq_active[1] = 0;
     }
     printf("b7_fd_flight %.1f\n", 1e9 * t_b7_flight / n);
     printf("mj_forward_flight %.1f\n", 1e9 * t_mj_flight / n);
@@ -206,6 +237,8 @@ int main(int argc, char **argv)
     printf("mj_minimal_flight %.1f\n", 1e9 * t_mj_min / n);
     printf("b7_fd_flat %.1f\n", 1e9 * t_b7_flat / n);
     printf("mj_forward_flat %.1f\n", 1e9 * t_mj_flat / n);
+    printf("b7_fd_flat2 %.1f\n", 1e9 * t_b7_flat2 / n);
+    printf("mj_forward_flat2 %.1f\n", 1e9 * t_mj_flat2 / n);
     if (g_sink == 12345.678) puts("");
     mj_deleteData(d);
     mj_deleteModel(m);

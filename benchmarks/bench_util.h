@@ -26,6 +26,7 @@ typedef struct {
     int n;                 /* peer coordinates (9 for both peers here) */
     double T[81];          /* q_peer = T X, row-major n x 9 */
     double f[9];           /* peer generalised force of the torques: T^T f = B Gamma */
+    double Xd_flat2[9];    /* Xd projected onto both feet's flat contacts */
 } bench_state;
 
 static void bench_read(FILE *fp, double *v, int n, const char *what)
@@ -58,6 +59,7 @@ static void bench_load_state(const char *path, bench_state *s)
     }
     bench_read(fp, s->T, 81, "T");
     bench_read(fp, s->f, 9, "f");
+    bench_read(fp, s->Xd_flat2, 9, "Xd_flat2");
     fclose(fp);
 }
 

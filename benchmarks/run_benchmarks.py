@@ -94,18 +94,21 @@ def bench_state(core, seed=1):
     Xd = rng.uniform(-1, 1, 9)
     G = rng.uniform(-5, 5, 6)
     D, _, _ = core.dynamics_terms(X, Xd)
-    A, _, _ = core.contact_rows("left", "flat", X, Xd)
-    DiA = np.linalg.solve(D, A.T)
-    Xd_flat = Xd - DiA @ np.linalg.solve(A @ DiA, A @ Xd)
-    return X, Xd, Xd_flat, G
+
+    def project(feet):
+        A = np.vstack([core.contact_rows(f, "flat", X, Xd)[0] for f in feet])
+        DiA = np.linalg.solve(D, A.T)
+        return Xd - DiA @ np.linalg.solve(A @ DiA, A @ Xd)
+
+    return X, Xd, project(["left"]), G, project(["left", "right"])
 
 
 def write_state(path, core, state, T):
     """The state file of bench_util.h: X, Xd, Xd_flat, G, n, T (q_peer = T X), and the peer's
     generalised force f of the torques (T^T f = B Gamma)."""
-    X, Xd, Xd_flat, G = state
+    X, Xd, Xd_flat, G, Xd_flat2 = state
     f = np.linalg.solve(T.T, core.input_matrix() @ G)
-    vals = [X, Xd, Xd_flat, G, [T.shape[0]], T.ravel(), f]
+    vals = [X, Xd, Xd_flat, G, [T.shape[0]], T.ravel(), f, Xd_flat2]
     path.write_text("\n".join(" ".join(repr(float(v)) for v in np.ravel(a)) for a in vals) + "\n")
 
 
@@ -123,8 +126,9 @@ def mjcf_ck(p):
     a hinge for q6. A hinge about -y turns +x toward +z, i.e. counter-clockwise in our convention,
     so every hinge angle is the relative angle of two of our bodies (MJ_JOINTS). Bodies carry their
     CoM and mass; diaginertia is I about every axis (only y is excited in planar motion). No
-    geometry, contacts disabled; one weld of the left foot to the world (the flat foot; the
-    benchmark moves its relpose to the state and disables it in flight)."""
+    geometry, contacts disabled; welds of the left and the right foot to the world (the flat feet;
+    the benchmark moves their relpose to the state, disables both in flight and the right one for a
+    single flat foot)."""
     def f(x):
         return repr(float(x))
 
@@ -163,6 +167,7 @@ def mjcf_ck(p):
   </worldbody>
   <equality>
     <weld name="flat_left" body1="foot_left"/>
+    <weld name="flat_right" body1="foot_right"/>
   </equality>
 </mujoco>
 """
@@ -235,19 +240,70 @@ def mujoco_peer(n, core, state):
     checks = {"mass matrix |T^T M T - D| (Python, mj_fullM)": (err_py, MASS_TOL),
               "mass matrix |T^T M T - D| (in the C program)": (r["check_mass_matrix"], MASS_TOL),
               "flight |qacc - T X''| / |X''| (all three routes)": (r["check_flight_qacc"], ACC_TOL),
-              "flat foot: the weld holds at the state (position, velocity)": (r["flat_weld_violation"], 1e-9)}
+              "flat foot: the weld holds at the state (position, velocity)": (r["flat_weld_violation"], 1e-9),
+              "two flat feet: both welds hold at the state": (r["flat2_weld_violation"], 1e-9)}
     rows = [("flight: fd none/none vs mj_forward", r["b7_fd_flight"], r["mj_forward_flight"]),
             ("flight: fd none/none vs mj_fwdPosition..Acceleration", r["b7_fd_flight"],
              r["mj_pipeline_flight"]),
             ("flight: fd none/none vs minimal MuJoCo chain (makeM, factorM, rne, solveM)", r["b7_fd_flight"],
              r["mj_minimal_flight"]),
             ("flat foot: fd flat/none (exact KKT) vs mj_forward + weld (soft)", r["b7_fd_flat"],
-             r["mj_forward_flat"])]
+             r["mj_forward_flat"]),
+            ("two flat feet: fd flat/flat (exact KKT) vs mj_forward + 2 welds (soft)", r["b7_fd_flat2"],
+             r["mj_forward_flat2"])]
     notes = [f"MuJoCo {version}; weld: {int(r['flat_nefc'])} constraint rows (3 of them out of the plane), "
              f"{int(r['flat_solver_niter'])} Newton iteration(s)",
              f"soft weld (default solref/solimp) vs exact contact: |qacc - T X''| / |X''| = "
              f"{r['flat_soft_vs_exact']:.2e} (a different model of the contact, not an error)"]
     return "MuJoCo", checks, rows, notes
+
+
+# ---- 2c. one FMU step against mj_step --------------------------------------------------------------
+def fmu_build_flags():
+    """Include directories of the FMU's sources (the GUID header is written by ./build.sh fmu)."""
+    import fmpy
+    gen = ROOT / "build" / "fmu" / "gen"
+    if not (gen / "biped7_fmu_guid.h").is_file():
+        subprocess.run([str(ROOT / "build.sh"), "fmu"], cwd=ROOT, check=True, capture_output=True)
+    src = ROOT / "fmu_src"
+    inc = [src, src / "core", src / "fmi", gen, Path(fmpy.__file__).resolve().parent / "c-code"]
+    return [a for d in inc for a in ("-I", d)], [src / "fmi" / "fmi2_cs.c", src / "biped7_fmu.c"]
+
+
+def step_peer(n, core, state, steps=200):
+    """fmi2DoStep (1 ms, default accuracy) against mj_step at 1 ms, RK4 and Euler (bench_step.c)."""
+    inc, lib, version = mujoco_paths()
+    exe = BUILD / "bench_step"
+    src = ROOT / "benchmarks" / "bench_step.c"
+    flags, wrapper = fmu_build_flags()
+    objs = core_objects()
+    _build(exe, [src, ROOT / "benchmarks" / "bench_util.h", lib, *objs, *wrapper],
+           ["cc", *CFLAGS, *flags, "-I", ROOT / "benchmarks", "-I", inc, "-o", exe, src, *wrapper, *objs, lib,
+            f"-Wl,-rpath,{lib.parent}", "-lm"])
+    T = mj_T()
+    (BUILD / "biped7_ck.xml").write_text(mjcf_ck(core.params))
+    write_state(BUILD / "state_mujoco.txt", core, state, T)
+    out = subprocess.run([str(exe), str(BUILD / "biped7_ck.xml"), str(BUILD / "state_mujoco.txt"), str(steps)],
+                         capture_output=True, text=True, check=True).stdout
+    r = parse(out)
+    # the same robot in flight: after 200 steps the FMU and MuJoCo's RK4 agree to well below the motion
+    checks = {"flight, 0.2 s: |T X_fmu - qpos_RK4| / motion": (r["flight_end_diff_rk4"] / r["flight_motion"], 1e-4)}
+    rows = []
+    for case, what in (("flight", "flight"), ("double", "two flat feet")):
+        for integ in ("rk4", "euler"):
+            rows.append((f"{what}: FMU doStep 1 ms vs mj_step 1 ms {integ.upper()}", r[f"{case}_fmu_us"] * 1e3,
+                         r[f"{case}_mj_{integ}_us"] * 1e3))
+    def stages(case):
+        k = r[f"{case}_internal_steps"]
+        fd, pr = 7 * k * r[f"{case}_stage_fd_ns"], k * r[f"{case}_stage_project_ns"]
+        im, out = k * r[f"{case}_stage_impact_ns"], r[f"{case}_stage_outputs_ns"]
+        rest = 1e3 * r[f"{case}_fmu_us"] - fd - pr - im - out
+        return (f"{case}: {k:.2f} internal steps x 7 forward dynamics {fd:.0f}, position projection {pr:.0f}, "
+                f"velocity projection {im:.0f}, outputs {out:.0f}, the rest (step loop, FMI) {rest:.0f}")
+
+    notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5",
+             "where one FMU step goes (ns per 1 ms step, stages timed alone): " + "; ".join(map(stages, ("flight", "double")))]
+    return "MuJoCo step", checks, rows, notes
 
 
 # ---- 2b. Pinocchio in C++ ------------------------------------------------------------------------
@@ -330,7 +386,33 @@ def peers_level(n, which):
         print(f"\n  {'peer':9s} {'case':{w}s} {'biped7 ns':>10s} {'peer ns':>10s} {'ratio':>7s}")
         for peer, case, a, b in table:
             print(f"  {peer:9s} {case:{w}s} {a:10.1f} {b:10.1f} {a / b:7.3f}")
-    return all_ok
+    return all_ok, table
+
+
+def chart(table, path):
+    """A horizontal bar chart of the ratios biped7 / peer of this run (log scale), with the goals."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [f"{peer}: {case.split(' (')[0]}" for peer, case, _, _ in table]
+    ratios = [a / b for _, _, a, b in table]
+    fig, ax = plt.subplots(figsize=(10, 0.42 * len(table) + 1.4))
+    y = np.arange(len(table))[::-1]
+    ax.barh(y, ratios, color=["tab:green" if r < 1 else "tab:red" for r in ratios])
+    for yi, r in zip(y, ratios):
+        ax.text(r * 1.05, yi, f"{r:.3f}", va="center", fontsize=8)
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xscale("log")
+    ax.axvline(1.0, color="k", lw=0.8)
+    ax.axvline(1 / 8, color="tab:blue", lw=0.8, ls="--", label="goal 1/8 (forward dynamics vs mj_forward)")
+    ax.set_xlabel("time ratio biped7 / peer (log scale; < 1: biped7 faster)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"biped7 against peers, one run ({' '.join(OPT)})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"\nchart: {path.relative_to(ROOT)}")
 
 
 # ---- 3. Python, one call at a time ---------------------------------------------------------------
@@ -402,6 +484,7 @@ def main():
     ap.add_argument("--calls", type=int, default=20000, help="Python-level calls per case")
     ap.add_argument("--no-pinocchio-cpp", action="store_true",
                     help="skip the C++ Pinocchio peer (its first build takes about 2 minutes)")
+    ap.add_argument("--no-chart", action="store_true", help="do not write benchmarks/speed_ratios.png")
     ap.add_argument("--opt", default="-O2",
                     help="optimisation flags for the core and both peer programs (default -O2, as "
                          "build.sh; e.g. '-O3 -march=native'); MuJoCo's library is the wheel's")
@@ -411,10 +494,12 @@ def main():
     CFLAGS = ["-std=c99", *OPT]
     BUILD = ROOT / "build" / "bench" / ("_".join(f.lstrip("-").replace("=", "-") for f in OPT) or "default")
     c_level(args.n)
-    peers = [("MuJoCo", mujoco_peer)]
+    peers = [("MuJoCo", mujoco_peer), ("MuJoCo step", step_peer)]
     if not args.no_pinocchio_cpp:
         peers.append(("Pinocchio", pinocchio_peer))
-    ok = peers_level(args.n, peers)
+    ok, table = peers_level(args.n, peers)
+    if table and not args.no_chart:
+        chart(table, ROOT / "benchmarks" / "speed_ratios.png")
     python_level(args.calls)
     if not ok:
         sys.exit("a peer's model check failed (see above)")

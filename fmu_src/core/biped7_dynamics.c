@@ -476,13 +476,14 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
     return B7_ERR_CONTACT;
 }
 
-int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
-                          const double F[3], double *x)
+/* The centre of pressure from one evaluation of the trigonometry (b7_center_of_pressure). */
+static int cop_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], int foot, b7_contact kind,
+                    const double F[3], double *x)
 {
     double c[3];
-    if (kind == B7_NONE || b7_contact_rows(m, foot, kind, X, NULL, NULL, NULL, c) == 0) {
+    if (kind == B7_NONE || b7_contact_rows_trig(m, t, X, NULL, foot, kind, NULL, NULL, c) == 0) {
         double a[3];
-        b7_contact_rows(m, foot, B7_FLAT, X, NULL, NULL, NULL, a);
+        b7_contact_rows_trig(m, t, X, NULL, foot, B7_FLAT, NULL, NULL, a);
         *x = a[0];
         return 0;
     }
@@ -492,6 +493,14 @@ int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7
     return 1;
 }
 
+int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
+                          const double F[3], double *x)
+{
+    b7_trig t;
+    b7_trig_eval(m, X, &t);
+    return cop_trig(m, &t, X, foot == B7_RIGHT ? B7_RIGHT : B7_LEFT, kind, F, x);
+}
+
 int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind, const double F[3])
 {
     double x;
@@ -499,9 +508,12 @@ int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact
     if (!(F[1] >= 0) || !(fabs(F[0]) <= m->p.mu * F[1])) return 0;
     if (kind == B7_FLAT) {
         double heel[2], toe[2];
-        if (!b7_center_of_pressure(m, X, foot, kind, F, &x)) return F[1] == 0 && F[2] == 0;
-        b7_contact_rows(m, foot, B7_HEEL, X, NULL, NULL, NULL, heel);
-        b7_contact_rows(m, foot, B7_TOE, X, NULL, NULL, NULL, toe);
+        b7_trig t;
+        foot = foot == B7_RIGHT ? B7_RIGHT : B7_LEFT;
+        b7_trig_eval(m, X, &t);
+        if (!cop_trig(m, &t, X, foot, kind, F, &x)) return F[1] == 0 && F[2] == 0;
+        b7_contact_rows_trig(m, &t, X, NULL, foot, B7_HEEL, NULL, NULL, heel);
+        b7_contact_rows_trig(m, &t, X, NULL, foot, B7_TOE, NULL, NULL, toe);
         return x >= heel[0] && x <= toe[0];
     }
     return 1;

@@ -10,7 +10,7 @@
  *   drive_fmu random SEED SECONDS        random FMI call sequences on up to three instances
  *   drive_fmu threads                    two instances in two threads == the same runs one after the other
  *   drive_fmu long SIM_SECONDS           1 kHz double support under PD control: RSS flat, state finite
- *   drive_fmu bench N                    N doSteps of 1 ms (flat/flat, then none/none): us per step
+ *   drive_fmu bench N [flat|flight]      N doSteps of 1 ms (flat/flat, none/none or both): us per step
  *
  * A watchdog (alarm) ends a run that hangs: any single call above CALL_LIMIT s is a failure.
  * Build: cc -std=c99 -I fmu_src -I fmu_src/core -I fmu_src/fmi -I <guid dir> -I <fmi headers>
@@ -684,7 +684,7 @@ static void long_run(double sim_seconds)
 /* ---- one 1 ms doStep, timed (benchmarks/) -------------------------------------------------------- */
 /* us per fmi2DoStep of 1 ms at default accuracy (only the doStep calls are timed), standing under the
  * PD control of long_run (flat/flat) or in free flight from the default pose with joint rates (none/none) */
-static void bench(long n)
+static void bench(long n, const char *only)
 {
     static const int modes[2][2] = {{1, 1}, {0, 0}};
     static const char *const TH[6] = {"th1", "th2", "th3", "th4", "th5", "th6"};
@@ -693,6 +693,7 @@ static void bench(long n)
     for (m = 0; m < 2; m++) {
         inst_t I;
         double best = 1e9, th0[6];
+        if (only && strcmp(only, m == 0 ? "flat" : "flight") != 0) continue;
         fmi2Integer steps_done = 0;
         fmi2ValueReference vr[12], vg[6], vs = var("solver_steps")->vr;
         int rep;
@@ -749,7 +750,7 @@ int main(int argc, char **argv)
     else if (strcmp(mode, "random") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); random_calls(seed, seconds); }
     else if (strcmp(mode, "threads") == 0) { alarm(300); threads(); }
     else if (strcmp(mode, "long") == 0) { long_run(argc > 2 ? atof(argv[2]) : 600); }
-    else if (strcmp(mode, "bench") == 0) { bench(argc > 2 ? atol(argv[2]) : 20000); }
+    else if (strcmp(mode, "bench") == 0) { bench(argc > 2 ? atol(argv[2]) : 20000, argc > 3 ? argv[3] : NULL); }
     else { fprintf(stderr, "usage: drive_fmu scenario|fuzz SEED S|random SEED S|threads|long SIM_S|bench N\n"); return 2; }
     if (n_fail) fprintf(stderr, "%d checks failed\n", n_fail);
     else printf("%s: all checks passed\n", mode);

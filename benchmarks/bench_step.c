@@ -1,0 +1,208 @@
+#define _POSIX_C_SOURCE 199309L
+/* One 1 ms step of the whole FMU (fmi2DoStep at default accuracy: DOPRI5 to 1e-10, projection onto
+ * the contacts, the outputs) against MuJoCo's mj_step of the same robot at a 1 ms timestep, RK4
+ * and Euler, in one process, interleaved, best of 5.
+ *
+ *   bench_step MODEL.xml STATE.txt [steps]
+ *
+ * Two cases, each a run of `steps` steps from the same start, restarted (untimed) for every repeat:
+ *   flight:        the benchmark's random state (contacts disabled), torques held;
+ *   double support: the default standing pose at rest, zero torques; the FMU holds both feet flat
+ *                  (exact), MuJoCo welds both feet where they stand (soft constraints).
+ * The FMU is linked from its sources (fmi2_cs.c, biped7_fmu.c, the core). The program also prints the
+ * stages of one FMU step, each timed alone: 7 forward dynamics (the DOPRI5 stages), the position
+ * projection and the velocity projection (impact map) after the step, and the outputs. Output: one
+ * "key value" per line (benchmarks/run_benchmarks.py prints the table). */
+#include "fmu_model.h"
+#include "bench_util.h"
+
+#include <mujoco/mujoco.h>
+#include <string.h>
+
+static double g_sink;
+
+static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c, fmi2String msg, ...)
+{
+    (void)e; (void)c;
+    if (s >= fmi2Warning) fprintf(stderr, "[%s] %s\n", n, msg);
+}
+
+static fmi2ValueReference vr_of(const char *name)
+{
+    const fmu_tables *t = fmu_model_tables();
+    int i;
+    for (i = 0; i < t->n_vars; i++) if (strcmp(t->vars[i].name, name) == 0) return t->vars[i].vr;
+    fprintf(stderr, "no variable %s\n", name);
+    exit(2);
+}
+
+static const char *const XN[18] = {"q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH",
+                                   "dq0", "dq1", "dq2", "dq3", "dq4", "dq5", "dq6", "dxH", "dzH"};
+
+/* an initialised FMU instance at (X, Xd) with torques G in mode (left, right) (CK knees) */
+static fmi2Component fmu_at(const double X[9], const double Xd[9], const double G[6], int left, int right)
+{
+    static fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = fmi2Instantiate("bench", fmi2CoSimulation, MODEL_GUID, "", &cb, fmi2False, fmi2False);
+    fmi2ValueReference vr;
+    int i, k;
+    fmi2SetupExperiment(c, fmi2False, 0, 0, fmi2False, 0);
+    vr = vr_of("knee"); k = 1; fmi2SetInteger(c, &vr, 1, &k);
+    vr = vr_of("contact_left"); fmi2SetInteger(c, &vr, 1, &left);
+    vr = vr_of("contact_right"); fmi2SetInteger(c, &vr, 1, &right);
+    fmi2EnterInitializationMode(c);
+    for (i = 0; i < 18; i++) { vr = vr_of(XN[i]); fmi2SetReal(c, &vr, 1, i < 9 ? &X[i] : &Xd[i - 9]); }
+    for (i = 0; i < 6; i++) { char n[8]; snprintf(n, sizeof n, "Gamma%d", i + 1); vr = vr_of(n); fmi2SetReal(c, &vr, 1, &G[i]); }
+    if (fmi2ExitInitializationMode(c) > fmi2Warning) { fprintf(stderr, "FMU initialisation failed\n"); exit(1); }
+    return c;
+}
+
+static void mj_at(const mjModel *m, mjData *d, const bench_state *s, const double X[9], const double Xd[9], const double *f)
+{
+    mj_resetData(m, d);
+    bench_map(s, X, d->qpos);
+    bench_map(s, Xd, d->qvel);
+    memcpy(d->qfrc_applied, f, sizeof(double) * (size_t)m->nv);
+}
+
+/* both welds' relpose at the current pose of the feet */
+static void weld_here(mjModel *m, mjData *d)
+{
+    int i, j;
+    mj_kinematics(m, d);
+    for (i = 0; i < 2; i++) {
+        const int foot = m->eq_obj1id[i];
+        double *ed = m->eq_data + mjNEQDATA * i, negx[3];
+        for (j = 0; j < 3; j++) negx[j] = -d->xpos[3 * foot + j];
+        mju_mulMatTVec3(ed + 3, d->xmat + 9 * foot, negx);
+        mju_negQuat(ed + 6, d->xquat + 4 * foot);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    const long steps = argc > 3 ? atol(argv[3]) : 200;
+    char err[1000] = "";
+    bench_state s;
+    mjModel *m;
+    mjData *d;
+    int cs, rep, i;
+    b7_params p;
+    b7_model bm;
+    double Xs[9], Xds[9] = {0}, G0[6] = {0}, f0[9] = {0};
+    if (argc < 3) { fprintf(stderr, "usage: %s MODEL.xml STATE.txt [steps]\n", argv[0]); return 2; }
+    bench_load_state(argv[2], &s);
+    m = mj_loadXML(argv[1], NULL, err, sizeof err);
+    if (!m) { fprintf(stderr, "mj_loadXML: %s\n", err); return 1; }
+    d = mj_makeData(m);
+    m->opt.timestep = 1e-3;
+    b7_params_default(&p);
+    b7_model_init(&bm, B7_CK, &p, NULL, 0);
+    b7_default_state(&bm, Xs, Xds);
+
+    for (cs = 0; cs < 2; cs++) {
+        const double *X = cs == 0 ? s.X : Xs, *Xd = cs == 0 ? s.Xd : Xds, *G = cs == 0 ? s.G : G0;
+        const double *f = cs == 0 ? s.f : f0;
+        const char *name = cs == 0 ? "flight" : "double";
+        const int mode = cs == 0 ? 0 : 1;
+        fmi2Component c = fmu_at(X, Xd, G, mode, mode);
+        fmi2FMUstate start = NULL;
+        double t_fmu = 1e30, t_rk4 = 1e30, t_euler = 1e30, diff_rk4 = 0, diff_euler = 0, scale = 0;
+        fmi2GetFMUstate(c, &start);
+        m->opt.disableflags = cs == 0 ? (mjDSBL_CONTACT | mjDSBL_EQUALITY | mjDSBL_CONSTRAINT) : mjDSBL_CONTACT;
+        if (cs == 1) { mj_at(m, d, &s, X, Xd, f); weld_here(m, d); }
+        for (rep = 0; rep < BENCH_REPEATS; rep++) {
+            double t0;
+            long k;
+            int integ;
+            fmi2SetFMUstate(c, start);
+            t0 = bench_now();
+            for (k = 0; k < steps; k++) fmi2DoStep(c, 1e-3 * (double)k, 1e-3, fmi2True);
+            t_fmu = fmin(t_fmu, bench_now() - t0);
+            for (integ = 0; integ < 2; integ++) {
+                m->opt.integrator = integ == 0 ? mjINT_RK4 : mjINT_EULER;
+                mj_at(m, d, &s, X, Xd, f);
+                t0 = bench_now();
+                for (k = 0; k < steps; k++) mj_step(m, d);
+                t0 = bench_now() - t0;
+                if (integ == 0) t_rk4 = fmin(t_rk4, t0); else t_euler = fmin(t_euler, t0);
+                g_sink += d->qpos[0];
+                if (rep == 0) {
+                    /* where the runs end: the FMU's state mapped to MuJoCo's joints against qpos */
+                    double Xe[9], TX[9], dmax = 0;
+                    for (i = 0; i < 9; i++) { fmi2ValueReference vr = vr_of(XN[i]); fmi2GetReal(c, &vr, 1, &Xe[i]); }
+                    bench_map(&s, Xe, TX);
+                    for (i = 0; i < 9; i++) { dmax = fmax(dmax, fabs(TX[i] - d->qpos[i])); scale = fmax(scale, fabs(Xe[i] - X[i])); }
+                    if (integ == 0) diff_rk4 = dmax; else diff_euler = dmax;
+                }
+            }
+        }
+        printf("%s_fmu_us %.3f\n", name, 1e6 * t_fmu / (double)steps);
+        printf("%s_mj_rk4_us %.3f\n", name, 1e6 * t_rk4 / (double)steps);
+        printf("%s_mj_euler_us %.3f\n", name, 1e6 * t_euler / (double)steps);
+        printf("%s_end_diff_rk4 %.3e\n", name, diff_rk4);
+        printf("%s_end_diff_euler %.3e\n", name, diff_euler);
+        printf("%s_motion %.3e\n", name, scale);
+
+        /* the stages of one FMU step, each alone, at the start state (ns) */
+        {
+            fmu_model_data *md = &((fmu_instance *)c)->data;
+            b7_sim sim;
+            b7_fd_result r;
+            b7_outputs out;
+            double best[4] = {1e30, 1e30, 1e30, 1e30}, Y[9], Yd[9];
+            const long n = 20000;
+            fmi2SetFMUstate(c, start);
+            sim = md->sim;
+            for (rep = 0; rep < BENCH_REPEATS; rep++) {
+                double t0 = bench_now();
+                long k;
+                for (k = 0; k < n; k++) {
+                    b7_forward_dynamics(&md->m, sim.X, sim.Xd, sim.Gamma, sim.ct.kind[0], sim.ct.kind[1], &r, NULL, 0);
+                    g_sink += r.Xdd[0];
+                }
+                best[0] = fmin(best[0], bench_now() - t0);
+                t0 = bench_now();
+                for (k = 0; k < n; k++) {
+                    memcpy(Y, sim.X, sizeof Y);
+                    Y[8] += 1e-12;   /* a drift to remove, as after an integration step */
+                    if (mode) b7_project_position(&md->m, Y, &sim.ct, 1e-13, NULL, 0);
+                    g_sink += Y[8];
+                }
+                best[1] = fmin(best[1], bench_now() - t0);
+                t0 = bench_now();
+                for (k = 0; k < n; k++) {
+                    memcpy(Yd, sim.Xd, sizeof Yd);
+                    if (mode) b7_impact(&md->m, sim.X, Yd, sim.ct.kind[0], sim.ct.kind[1], Yd, NULL, NULL, 0);
+                    g_sink += Yd[0];
+                }
+                best[2] = fmin(best[2], bench_now() - t0);
+                t0 = bench_now();
+                for (k = 0; k < n; k++) {
+                    b7_sim_outputs(&md->m, &sim, &out, NULL, 0);
+                    g_sink += out.kin.com[0];
+                }
+                best[3] = fmin(best[3], bench_now() - t0);
+            }
+            printf("%s_stage_fd_ns %.1f\n", name, 1e9 * best[0] / (double)n);
+            printf("%s_stage_project_ns %.1f\n", name, 1e9 * best[1] / (double)n);
+            printf("%s_stage_impact_ns %.1f\n", name, 1e9 * best[2] / (double)n);
+            printf("%s_stage_outputs_ns %.1f\n", name, 1e9 * best[3] / (double)n);
+            {
+                fmi2ValueReference vs = vr_of("solver_steps");
+                fmi2Integer ns = 0;
+                long k;
+                fmi2SetFMUstate(c, start);
+                for (k = 0; k < steps; k++) fmi2DoStep(c, 1e-3 * (double)k, 1e-3, fmi2True);
+                fmi2GetInteger(c, &vs, 1, &ns);
+                printf("%s_internal_steps %.3f\n", name, (double)ns / (double)steps);
+            }
+        }
+        fmi2FreeFMUstate(c, &start);
+        fmi2FreeInstance(c);
+    }
+    if (g_sink == 12345.678) puts("");
+    mj_deleteData(d);
+    mj_deleteModel(m);
+    return 0;
+}
