@@ -9,10 +9,9 @@
  *   flight:        the benchmark's random state (contacts disabled), torques held;
  *   double support: the default standing pose at rest, zero torques; the FMU holds both feet flat
  *                  (exact), MuJoCo welds both feet where they stand (soft constraints).
- * The FMU is linked from its sources (fmi2_cs.c, biped7_fmu.c, the core). The program also prints the
- * stages of one FMU step, each timed alone: 7 forward dynamics (the DOPRI5 stages), the position
- * projection and the velocity projection (impact map) after the step, and the outputs. Output: one
- * "key value" per line (benchmarks/run_benchmarks.py prints the table). */
+ * The FMU is linked from its sources (fmi2_cs.c, biped7_fmu.c, the core); where its time goes is counted
+ * with callgrind (benchmarks/README.md), which is reproducible where timing single stages is not. Output:
+ * one "key value" per line (benchmarks/run_benchmarks.py prints the table). */
 #include "fmu_model.h"
 #include "bench_util.h"
 
@@ -144,59 +143,14 @@ int main(int argc, char **argv)
         printf("%s_end_diff_euler %.3e\n", name, diff_euler);
         printf("%s_motion %.3e\n", name, scale);
 
-        /* the stages of one FMU step, each alone, at the start state (ns) */
         {
-            fmu_model_data *md = &((fmu_instance *)c)->data;
-            b7_sim sim;
-            b7_fd_result r;
-            b7_outputs out;
-            double best[4] = {1e30, 1e30, 1e30, 1e30}, Y[9], Yd[9];
-            const long n = 20000;
+            fmi2ValueReference vs = vr_of("solver_steps");
+            fmi2Integer ns = 0;
+            long k;
             fmi2SetFMUstate(c, start);
-            sim = md->sim;
-            for (rep = 0; rep < BENCH_REPEATS; rep++) {
-                double t0 = bench_now();
-                long k;
-                for (k = 0; k < n; k++) {
-                    b7_forward_dynamics(&md->m, sim.X, sim.Xd, sim.Gamma, sim.ct.kind[0], sim.ct.kind[1], &r, NULL, 0);
-                    g_sink += r.Xdd[0];
-                }
-                best[0] = fmin(best[0], bench_now() - t0);
-                t0 = bench_now();
-                for (k = 0; k < n; k++) {
-                    memcpy(Y, sim.X, sizeof Y);
-                    Y[8] += 1e-12;   /* a drift to remove, as after an integration step */
-                    if (mode) b7_project_position(&md->m, Y, &sim.ct, 1e-13, NULL, 0);
-                    g_sink += Y[8];
-                }
-                best[1] = fmin(best[1], bench_now() - t0);
-                t0 = bench_now();
-                for (k = 0; k < n; k++) {
-                    memcpy(Yd, sim.Xd, sizeof Yd);
-                    if (mode) b7_impact(&md->m, sim.X, Yd, sim.ct.kind[0], sim.ct.kind[1], Yd, NULL, NULL, 0);
-                    g_sink += Yd[0];
-                }
-                best[2] = fmin(best[2], bench_now() - t0);
-                t0 = bench_now();
-                for (k = 0; k < n; k++) {
-                    b7_sim_outputs(&md->m, &sim, &out, NULL, 0);
-                    g_sink += out.kin.com[0];
-                }
-                best[3] = fmin(best[3], bench_now() - t0);
-            }
-            printf("%s_stage_fd_ns %.1f\n", name, 1e9 * best[0] / (double)n);
-            printf("%s_stage_project_ns %.1f\n", name, 1e9 * best[1] / (double)n);
-            printf("%s_stage_impact_ns %.1f\n", name, 1e9 * best[2] / (double)n);
-            printf("%s_stage_outputs_ns %.1f\n", name, 1e9 * best[3] / (double)n);
-            {
-                fmi2ValueReference vs = vr_of("solver_steps");
-                fmi2Integer ns = 0;
-                long k;
-                fmi2SetFMUstate(c, start);
-                for (k = 0; k < steps; k++) fmi2DoStep(c, 1e-3 * (double)k, 1e-3, fmi2True);
-                fmi2GetInteger(c, &vs, 1, &ns);
-                printf("%s_internal_steps %.3f\n", name, (double)ns / (double)steps);
-            }
+            for (k = 0; k < steps; k++) fmi2DoStep(c, 1e-3 * (double)k, 1e-3, fmi2True);
+            fmi2GetInteger(c, &vs, 1, &ns);
+            printf("%s_internal_steps %.3f\n", name, (double)ns / (double)steps);
         }
         fmi2FreeFMUstate(c, &start);
         fmi2FreeInstance(c);

@@ -293,16 +293,9 @@ def step_peer(n, core, state, steps=200):
         for integ in ("rk4", "euler"):
             rows.append((f"{what}: FMU doStep 1 ms vs mj_step 1 ms {integ.upper()}", r[f"{case}_fmu_us"] * 1e3,
                          r[f"{case}_mj_{integ}_us"] * 1e3))
-    def stages(case):
-        k = r[f"{case}_internal_steps"]
-        fd, pr = 7 * k * r[f"{case}_stage_fd_ns"], k * r[f"{case}_stage_project_ns"]
-        im, out = k * r[f"{case}_stage_impact_ns"], r[f"{case}_stage_outputs_ns"]
-        rest = 1e3 * r[f"{case}_fmu_us"] - fd - pr - im - out
-        return (f"{case}: {k:.2f} internal steps x 7 forward dynamics {fd:.0f}, position projection {pr:.0f}, "
-                f"velocity projection {im:.0f}, outputs {out:.0f}, the rest (step loop, FMI) {rest:.0f}")
-
-    notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5",
-             "where one FMU step goes (ns per 1 ms step, stages timed alone): " + "; ".join(map(stages, ("flight", "double")))]
+    notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5; FMU internal steps per 1 ms step: "
+             f"flight {r['flight_internal_steps']:.2f}, double support {r['double_internal_steps']:.2f} "
+             "(where the time goes: benchmarks/README.md, callgrind)"]
     return "MuJoCo step", checks, rows, notes
 
 

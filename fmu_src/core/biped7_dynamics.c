@@ -17,6 +17,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #define RANK_TOL 1e-10      /* sigma_k <= RANK_TOL sigma_max: a dependent direction */
@@ -47,10 +48,14 @@ static b7_status check_finite(const double *v, int n, const char *prefix, const 
                               char *reason, size_t rn)
 {
     int i;
-    double any = 0;
-    /* fast path: 0 * v is 0 for every finite v and NaN otherwise */
-    for (i = 0; i < n; i++) any += 0 * v[i];
-    if (any == 0) return B7_OK;
+    uint64_t bad = 0;
+    /* fast path, integer and branch-free: a double is NaN or Inf iff its exponent bits are all ones */
+    for (i = 0; i < n; i++) {
+        uint64_t u;
+        memcpy(&u, &v[i], sizeof u);
+        bad |= ~u & 0x7ff0000000000000ull ? 0 : 1;
+    }
+    if (!bad) return B7_OK;
     for (i = 0; i < n; i++) {
         if (!isfinite(v[i])) {
             if (names) b7_reason(reason, rn, "%s%s = %s: not a finite number", prefix, names[i], shortest_num(v[i]).s);
