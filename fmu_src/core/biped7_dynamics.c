@@ -15,7 +15,9 @@
  */
 #include "biped7_internal.h"
 
+#include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #define RANK_TOL 1e-10      /* sigma_k <= RANK_TOL sigma_max: a dependent direction */
@@ -46,6 +48,14 @@ static b7_status check_finite(const double *v, int n, const char *prefix, const 
                               char *reason, size_t rn)
 {
     int i;
+    uint64_t bad = 0;
+    /* fast path, integer and branch-free: a double is NaN or Inf iff its exponent bits are all ones */
+    for (i = 0; i < n; i++) {
+        uint64_t u;
+        memcpy(&u, &v[i], sizeof u);
+        bad |= ~u & 0x7ff0000000000000ull ? 0 : 1;
+    }
+    if (!bad) return B7_OK;
     for (i = 0; i < n; i++) {
         if (!isfinite(v[i])) {
             if (names) b7_reason(reason, rn, "%s%s = %s: not a finite number", prefix, names[i], shortest_num(v[i]).s);
@@ -61,6 +71,29 @@ static b7_status check_state(const double X[B7_NX], const double *Xd, char *reas
     b7_status st = check_finite(X, B7_NX, "", x_names, reason, n);
     if (st == B7_OK && Xd) st = check_finite(Xd, B7_NX, "d", x_names, reason, n);
     return st;
+}
+
+b7_status b7_state_check(const double X[B7_NX], const double *Xd, char *reason, size_t n)
+{
+    /* README_FMU.md "Limits": far beyond any walk (1000 km, a thousand turns of a joint; a rate no
+     * motor reaches), near enough that every derived number (points, CoM, energies) stays finite and
+     * the contacts keep their 1e-10 m resolution. */
+    int i;
+    b7_status st = check_state(X, Xd, reason, n);
+    if (st != B7_OK) return st;
+    for (i = 0; i < B7_NX; i++)
+        if (!(fabs(X[i]) <= B7_MAX_COORD)) {
+            b7_reason(reason, n, "%s = %s: outside the physical range |%s| <= %g %s", x_names[i], shortest_num(X[i]).s,
+                      x_names[i], B7_MAX_COORD, i < 7 ? "rad" : "m");
+            return B7_ERR_INPUT;
+        }
+    for (i = 0; Xd && i < B7_NX; i++)
+        if (!(fabs(Xd[i]) <= B7_MAX_RATE)) {
+            b7_reason(reason, n, "d%s = %s: outside the physical range |d%s| <= %g %s", x_names[i], shortest_num(Xd[i]).s,
+                      x_names[i], B7_MAX_RATE, i < 7 ? "rad/s" : "m/s");
+            return B7_ERR_INPUT;
+        }
+    return B7_OK;
 }
 
 b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX], const double *Xd,
@@ -260,11 +293,8 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
     /* r = B Gamma - H - Q;  c = -A_c' X' */
-    for (i = 0; i < B7_NX; i++) {
-        double bg = 0;
-        for (j = 0; j < B7_NU; j++) bg += m->B[B7_NU * i + j] * Gamma[j];
-        r[i] = bg - e.HQ[i];
-    }
+    b7_apply_input(m, Gamma, r);
+    for (i = 0; i < B7_NX; i++) r[i] -= e.HQ[i];
     for (i = 0; i < e.S.n; i++) c[i] = -e.S.adot[i];
     if (kkt_solve(e.L, &e.S, r, c, out->Xdd, lam, &out->rank) != B7_OK)
         return singular(reason, n, "constrained dynamics singular (dependent contact rows with incompatible accelerations)", left, right, X);
@@ -351,7 +381,9 @@ b7_status b7_impact(const b7_model *m, const double X[B7_NX], const double Xd_mi
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS] = {0}, lam[B7_MAXROWS], x[B7_NX];
     int i, j, rank;
-    b7_status st = eval_setup(m, X, Xd_minus, left, right, 0, &e, reason, n);
+    b7_status st = check_kinds(left, right, reason, n);
+    if (st == B7_OK) st = b7_state_check(X, Xd_minus, reason, n);
+    if (st == B7_OK) st = eval_setup(m, X, Xd_minus, left, right, 0, &e, reason, n);
     if (st != B7_OK) return st;
     for (i = 0; i < B7_NX; i++) {
         double sum = 0;
@@ -365,31 +397,54 @@ b7_status b7_impact(const b7_model *m, const double X[B7_NX], const double Xd_mi
     return B7_OK;
 }
 
-/* Residuals of the active contacts: constrained coordinates minus their targets (header). */
-static int contact_residual(const b7_model *m, const b7_stack *S, const b7_contacts *ct, double *phi)
+/* Residuals of the active contacts: constrained coordinates minus their targets (header).
+ *
+ * Computed without cancellation far from the origin: S holds the rows at X with the hip moved to
+ * (0, 0) (D, A_c and the sole's offsets from the hip do not depend on xH, zH), so a row is
+ * (xH - anchor_x) + offset and (zH - target) + offset: the large parts cancel exactly first
+ * (Sterbenz), then a small offset is added. Where X itself is large (a robot 1e4 m from the origin,
+ * legs wound by many turns) a coordinate can move only by its own spacing of doubles, so no
+ * projection can push a row below sum_j |A_kj| ulp(X_j); floor[k] (may be NULL) receives that
+ * round-off floor, with a margin: ROUND_FLOOR eps (sum_j |A_kj| |X_j| + |target_k|). */
+#define ROUND_FLOOR 8.0
+static int contact_residual(const b7_model *m, const b7_stack *S, const double X[B7_NX], const b7_contacts *ct,
+                            double *phi, double *floor)
 {
-    int f, k = 0, i;
+    int f, k = 0, i, j;
     for (f = 0; f < 2; f++) {
         for (i = 0; i < S->nrow[f]; i++, k++) {
-            double target = 0;
-            if (i == 0) target = ct->anchor_x[f];
-            else if (i == 1) target = ct->kind[f] == B7_FLAT ? m->p.hp : 0;
-            phi[k] = S->c[k] - target;
+            double target = 0, base = 0;
+            if (i == 0) { target = ct->anchor_x[f]; base = X[7] - target; }
+            else if (i == 1) { target = ct->kind[f] == B7_FLAT ? m->p.hp : 0; base = X[8] - target; }
+            phi[k] = base + S->c[k];
+            if (floor) {
+                double mag = fabs(target);
+                for (j = 0; j < B7_NX; j++) mag += fabs(S->A[k][j]) * fabs(X[j]);
+                floor[k] = ROUND_FLOOR * DBL_EPSILON * mag;
+            }
         }
     }
     return k;
+}
+
+/* X with the hip at the origin: the rows' offsets from the hip (see contact_residual) */
+static void hip_at_origin(const double X[B7_NX], double Xr[B7_NX])
+{
+    memcpy(Xr, X, B7_NX * sizeof Xr[0]);
+    Xr[7] = Xr[8] = 0;
 }
 
 double b7_constraint_error(const b7_model *m, const double X[B7_NX], const b7_contacts *ct)
 {
     b7_trig t;
     b7_stack S;
-    double phi[B7_MAXROWS], err = 0;
+    double phi[B7_MAXROWS], Xr[B7_NX], err = 0;
     int k, n;
     if (!valid_kind(ct->kind[0]) || !valid_kind(ct->kind[1])) return NAN;
-    b7_trig_eval(m, X, &t);
-    stack_rows(m, &t, X, NULL, ct->kind[0], ct->kind[1], &S);
-    n = contact_residual(m, &S, ct, phi);
+    hip_at_origin(X, Xr);
+    b7_trig_eval(m, Xr, &t);
+    stack_rows(m, &t, Xr, NULL, ct->kind[0], ct->kind[1], &S);
+    n = contact_residual(m, &S, X, ct, phi, NULL);
     for (k = 0; k < n; k++) if (fabs(phi[k]) > err || !isfinite(phi[k])) err = fabs(phi[k]);
     return err;
 }
@@ -398,33 +453,42 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
                               char *reason, size_t n)
 {
     int it, k, rank;
-    b7_status st;
+    b7_status st = check_kinds(ct->kind[0], ct->kind[1], reason, n);
+    if (st == B7_OK) st = b7_state_check(X, NULL, reason, n);
+    if (st != B7_OK) return st;
     for (it = 0; it < 50; it++) {
         b7_eval e;
-        double phi[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], err = 0;
-        int i;
-        st = eval_setup(m, X, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
+        double phi[B7_MAXROWS], floor[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], Xr[B7_NX];
+        int i, done = 1;
+        hip_at_origin(X, Xr);
+        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
         if (st != B7_OK) return st;
-        contact_residual(m, &e.S, ct, phi);
-        for (k = 0; k < e.S.n; k++) { if (fabs(phi[k]) > err) err = fabs(phi[k]); phi[k] = -phi[k]; }
-        if (err <= tol) return B7_OK;
+        contact_residual(m, &e.S, X, ct, phi, floor);
+        /* |phi_k| <= tol, or at the round-off floor of the coordinates involved (far from the origin) */
+        for (k = 0; k < e.S.n; k++) {
+            if (!(fabs(phi[k]) <= (tol > floor[k] ? tol : floor[k]))) done = 0;
+            phi[k] = -phi[k];
+        }
+        if (done) return B7_OK;
         /* Gauss-Newton step of least D-norm: D dx - A^T lam = 0, A dx = -phi */
         if (kkt_solve(e.L, &e.S, r, phi, dx, lam, &rank) != B7_OK) break;
         for (i = 0; i < B7_NX; i++) X[i] += dx[i];
+        if (b7_state_check(X, NULL, reason, n) != B7_OK) break;
     }
-    b7_reason(reason, n, "cannot place the feet on their contacts (left %s at x = %g, right %s at x = %g): "
-              "the projection did not converge", b7_contact_name(ct->kind[0]), ct->anchor_x[0],
-              b7_contact_name(ct->kind[1]), ct->anchor_x[1]);
+    b7_reason(reason, n, "cannot place the feet on their contacts (left %s at x = %s, right %s at x = %s): "
+              "the projection did not converge", b7_contact_name(ct->kind[0]), shortest_num(ct->anchor_x[0]).s,
+              b7_contact_name(ct->kind[1]), shortest_num(ct->anchor_x[1]).s);
     return B7_ERR_CONTACT;
 }
 
-int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
-                          const double F[3], double *x)
+/* The centre of pressure from one evaluation of the trigonometry (b7_center_of_pressure). */
+static int cop_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], int foot, b7_contact kind,
+                    const double F[3], double *x)
 {
     double c[3];
-    if (kind == B7_NONE || b7_contact_rows(m, foot, kind, X, NULL, NULL, NULL, c) == 0) {
+    if (kind == B7_NONE || b7_contact_rows_trig(m, t, X, NULL, foot, kind, NULL, NULL, c) == 0) {
         double a[3];
-        b7_contact_rows(m, foot, B7_FLAT, X, NULL, NULL, NULL, a);
+        b7_contact_rows_trig(m, t, X, NULL, foot, B7_FLAT, NULL, NULL, a);
         *x = a[0];
         return 0;
     }
@@ -434,6 +498,14 @@ int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7
     return 1;
 }
 
+int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind,
+                          const double F[3], double *x)
+{
+    b7_trig t;
+    b7_trig_eval(m, X, &t);
+    return cop_trig(m, &t, X, foot == B7_RIGHT ? B7_RIGHT : B7_LEFT, kind, F, x);
+}
+
 int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind, const double F[3])
 {
     double x;
@@ -441,9 +513,12 @@ int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact
     if (!(F[1] >= 0) || !(fabs(F[0]) <= m->p.mu * F[1])) return 0;
     if (kind == B7_FLAT) {
         double heel[2], toe[2];
-        if (!b7_center_of_pressure(m, X, foot, kind, F, &x)) return F[1] == 0 && F[2] == 0;
-        b7_contact_rows(m, foot, B7_HEEL, X, NULL, NULL, NULL, heel);
-        b7_contact_rows(m, foot, B7_TOE, X, NULL, NULL, NULL, toe);
+        b7_trig t;
+        foot = foot == B7_RIGHT ? B7_RIGHT : B7_LEFT;
+        b7_trig_eval(m, X, &t);
+        if (!cop_trig(m, &t, X, foot, kind, F, &x)) return F[1] == 0 && F[2] == 0;
+        b7_contact_rows_trig(m, &t, X, NULL, foot, B7_HEEL, NULL, NULL, heel);
+        b7_contact_rows_trig(m, &t, X, NULL, foot, B7_TOE, NULL, NULL, toe);
         return x >= heel[0] && x <= toe[0];
     }
     return 1;

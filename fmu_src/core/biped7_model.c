@@ -45,33 +45,75 @@ const char *b7_knee_name(b7_knee k) { return k == B7_CK ? "CK" : k == B7_RK ? "R
 #define B7_FAIL(name, value, why) \
     do { b7_reason(reason, n, "parameter %s = %s: %s", name, shortest_num(value).s, why); return B7_ERR_PARAM; } while (0)
 
+/* Physical range of every parameter (README_FMU.md, "Limits"): wide enough for any walking robot
+ * from a toy to a heavy exoskeleton, narrow enough that the model's numbers stay far from overflow
+ * and D stays numerically positive definite, so that a value outside is named here and never shows
+ * up later as a derived NaN or a singular matrix. */
+#define B7_MASS_MIN 1e-6      /* kg */
+#define B7_MASS_MAX 1e4
+#define B7_LEN_MIN 1e-6       /* m: lengths and CoM distances that must be > 0 */
+#define B7_LEN_MAX 10.0       /* m: every length, offset and radius */
+#define B7_INERTIA_MAX 1e4    /* kg m^2 */
+#define B7_G_MAX 100.0        /* m/s^2 */
+#define B7_MU_MAX 100.0
+#define B7_J0_MIN 1e-12       /* kg m^2: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) */
+
 b7_status b7_params_check(b7_knee knee, const b7_params *p, char *reason, size_t n)
 {
-    /* Table order is INTERFACE.md's; kind: 'm' must be > 0 (masses, lengths, CoM distances),
-     * 'i' >= 0 (inertias, lp, g, mu), 'r' >= 0 (rolling radii), 'f' any finite value (the foot's
-     * CoM offsets sx, sz may be zero or negative). */
+    /* Table order is INTERFACE.md's; kind: 'm' a mass, 'l' a length > 0 (hp, Lp, l1, l2, s1, s2, s3),
+     * 'i' an inertia >= 0, 'o' a length >= 0 (lp, r1, r2), 'f' an offset of any sign (sx, sz: the foot's
+     * CoM may lie behind or above the ankle), 'g' gravity >= 0, 'u' friction >= 0. */
+    static const struct { char kind; double lo, hi; const char *what, *unit; } K[] = {
+        {'m', B7_MASS_MIN, B7_MASS_MAX, "a mass", "kg"},
+        {'l', B7_LEN_MIN, B7_LEN_MAX, "a length", "m"},
+        {'i', 0, B7_INERTIA_MAX, "an inertia", "kg m^2"},
+        {'o', 0, B7_LEN_MAX, "a length", "m"},
+        {'f', -B7_LEN_MAX, B7_LEN_MAX, "an offset", "m"},
+        {'g', 0, B7_G_MAX, "gravity", "m/s^2"},
+        {'u', 0, B7_MU_MAX, "a friction coefficient", ""},
+    };
     struct { const char *name; double v; char kind; } t[] = {
         {"m0", p->m0, 'm'}, {"I0", p->I0, 'i'}, {"sx", p->sx, 'f'}, {"sz", p->sz, 'f'},
-        {"hp", p->hp, 'm'}, {"lp", p->lp, 'i'}, {"Lp", p->Lp, 'm'},
-        {"m1", p->m1, 'm'}, {"I1", p->I1, 'i'}, {"l1", p->l1, 'm'}, {"s1", p->s1, 'm'},
-        {"m2", p->m2, 'm'}, {"I2", p->I2, 'i'}, {"l2", p->l2, 'm'}, {"s2", p->s2, 'm'},
-        {"m3", p->m3, 'm'}, {"I3", p->I3, 'i'}, {"s3", p->s3, 'm'},
-        {"r1", p->r1, 'r'}, {"r2", p->r2, 'r'}, {"g", p->g, 'i'}, {"mu", p->mu, 'i'},
+        {"hp", p->hp, 'l'}, {"lp", p->lp, 'o'}, {"Lp", p->Lp, 'l'},
+        {"m1", p->m1, 'm'}, {"I1", p->I1, 'i'}, {"l1", p->l1, 'l'}, {"s1", p->s1, 'l'},
+        {"m2", p->m2, 'm'}, {"I2", p->I2, 'i'}, {"l2", p->l2, 'l'}, {"s2", p->s2, 'l'},
+        {"m3", p->m3, 'm'}, {"I3", p->I3, 'i'}, {"s3", p->s3, 'l'},
+        {"r1", p->r1, 'o'}, {"r2", p->r2, 'o'}, {"g", p->g, 'g'}, {"mu", p->mu, 'u'},
     };
-    size_t i;
+    char why[160];
+    size_t i, k;
     if (knee != B7_CK && knee != B7_RK) {
         b7_reason(reason, n, "parameter knee = %d: must be CK (1) or RK (2)", (int)knee);
         return B7_ERR_PARAM;
     }
+    /* each parameter on its own first, so that the culprit is named, not a quantity derived from it */
     for (i = 0; i < sizeof t / sizeof t[0]; i++) {
-        if (!isfinite(t[i].v)) B7_FAIL(t[i].name, t[i].v, "not a finite number");
-        if (t[i].kind == 'm' && !(t[i].v > 0)) B7_FAIL(t[i].name, t[i].v, "must be > 0 (a mass or a length)");
-        if ((t[i].kind == 'i' || t[i].kind == 'r') && t[i].v < 0) B7_FAIL(t[i].name, t[i].v, "must be >= 0");
+        const double v = t[i].v;
+        for (k = 0; K[k].kind != t[i].kind; k++) {}
+        if (!isfinite(v)) B7_FAIL(t[i].name, v, "not a finite number");
+        if ((K[k].kind == 'm' || K[k].kind == 'l') && !(v > 0)) {
+            b7_reason(why, sizeof why, "must be > 0 (%s)", K[k].what);
+            B7_FAIL(t[i].name, v, why);
+        }
+        if (K[k].lo == 0 && v < 0) B7_FAIL(t[i].name, v, "must be >= 0");
+        if (v < K[k].lo || v > K[k].hi) {
+            b7_reason(why, sizeof why, "outside the physical range of %s, [%g, %g] %s", K[k].what, K[k].lo, K[k].hi,
+                      K[k].unit);
+            B7_FAIL(t[i].name, v, why);
+        }
     }
+    /* then the relations between them */
     if (p->lp > p->Lp) B7_FAIL("lp", p->lp, "the heel must lie on the sole: 0 <= lp <= Lp");
     if (p->r1 >= p->l1) B7_FAIL("r1", p->r1, "must be < l1");
     if (p->r2 >= p->l2) B7_FAIL("r2", p->r2, "must be < l2");
     if (knee == B7_RK && !(p->r1 + p->r2 > 0)) B7_FAIL("r1", p->r1, "RK needs r1 + r2 > 0");
+    if (!(p->I0 + p->m0 * (p->sx * p->sx + p->sz * p->sz) >= B7_J0_MIN)) {
+        b7_reason(reason, n, "parameter I0 = %s: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) = %s kg m^2 "
+                  "(sx = %s, sz = %s), must be >= %s: a foot with none cannot be turned by a finite torque",
+                  shortest_num(p->I0).s, shortest_num(p->I0 + p->m0 * (p->sx * p->sx + p->sz * p->sz)).s,
+                  shortest_num(p->sx).s, shortest_num(p->sz).s, shortest_num(B7_J0_MIN).s);
+        return B7_ERR_PARAM;
+    }
     return B7_OK;
 }
 
@@ -121,15 +163,48 @@ void b7_default_state(const b7_model *m, double X[B7_NX], double Xd[B7_NX])
 
 /* ---- trigonometry, computed once per evaluation ------------------------------------------ */
 
+/* sin and cos of one angle. For |x| <= pi/4 (most joint angles of a walk) the fdlibm kernels
+ * __kernel_sin and __kernel_cos (Sun Microsystems, 1993; minimax polynomials of degree 13 and 14,
+ * error < 1 ulp), inline and without argument reduction: about twice as fast as a call of libm's
+ * sincos, and within 1 ulp of it (tested against libm over [-pi/4, pi/4]). Beyond, libm. */
+static inline void sin_cos(double x, double *s, double *c)
+{
+    static const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                        S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                        S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+    static const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                        C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                        C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+    if (fabs(x) <= 0.785398163397448279) {
+        const double z = x * x, v = z * x;
+        const double rs = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+        const double rc = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+        const double hz = 0.5 * z, w = 1.0 - hz;
+        *s = x + v * (S1 + z * rs);
+        *c = w + (((1.0 - w) - hz) + z * rc);
+    } else {
+        *s = sin(x);   /* the pair becomes one sincos call */
+        *c = cos(x);
+    }
+}
+
 void b7_trig_eval(const b7_model *m, const double X[B7_NX], b7_trig *t)
 {
+    double x[7];
     int i;
-    for (i = 0; i < 7; i++) { t->s[i] = sin(X[i]); t->c[i] = cos(X[i]); }
+    for (i = 0; i < 7; i++) x[i] = X[i];   /* X may alias t: read it once */
+    for (i = 0; i < 7; i++) sin_cos(x[i], &t->s[i], &t->c[i]);
     /* gamma1 = (r1 q1 + r2 q2)/rho, gamma2 = (r1 q4 + r2 q3)/rho: the angle of C2 -> C1 */
     t->g[0] = m->w1 * X[1] + m->w2 * X[2];
     t->g[1] = m->w1 * X[4] + m->w2 * X[3];
-    t->sg[0] = sin(t->g[0]); t->cg[0] = cos(t->g[0]);
-    t->sg[1] = sin(t->g[1]); t->cg[1] = cos(t->g[1]);
+    if (m->w2 == 0) {
+        /* CK: gamma = q_shin (w1 = 1), already at hand (it multiplies r = 0 everywhere) */
+        t->sg[0] = t->s[1]; t->cg[0] = t->c[1];
+        t->sg[1] = t->s[4]; t->cg[1] = t->c[4];
+    } else {
+        sin_cos(t->g[0], &t->sg[0], &t->cg[0]);
+        sin_cos(t->g[1], &t->sg[1], &t->cg[1]);
+    }
 }
 
 /* sin(a - b), cos(a - b) from the cached values */
@@ -154,11 +229,15 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
     const double l1p = m->l1p, l2p = m->l2p, r1 = m->r1, r2 = m->r2, rho = m->rho;
     const double mk = m->mk, b1 = m->b1, b2 = m->b2;
 
-    /* model_spec section 3: S0(a) = sx sin(a - q0) + sz cos(a - q0), C0(a) = dS0/da; S5, C5 for q5 */
-#define S0(sa, ca) (sx * SD(sa, ca, s[0], c[0]) + sz * CD(sa, ca, s[0], c[0]))
-#define C0(sa, ca) (sx * CD(sa, ca, s[0], c[0]) - sz * SD(sa, ca, s[0], c[0]))
-#define S5(sa, ca) (sx * SD(sa, ca, s[5], c[5]) + sz * CD(sa, ca, s[5], c[5]))
-#define C5(sa, ca) (sx * CD(sa, ca, s[5], c[5]) - sz * SD(sa, ca, s[5], c[5]))
+    /* model_spec section 3: S0(a) = sx sin(a - q0) + sz cos(a - q0), C0(a) = dS0/da; S5, C5 for q5.
+     * Expanded once: S0(a) = sin a P0 + cos a N0, C0(a) = cos a P0 - sin a N0 with
+     * P0 = sx cos q0 + sz sin q0 and N0 = sz cos q0 - sx sin q0 (the foot CoM's offset turned by q0). */
+    const double P0 = sx * c[0] + sz * s[0], N0 = sz * c[0] - sx * s[0];
+    const double P5 = sx * c[5] + sz * s[5], N5 = sz * c[5] - sx * s[5];
+#define S0(sa, ca) ((sa) * P0 + (ca) * N0)
+#define C0(sa, ca) ((ca) * P0 - (sa) * N0)
+#define S5(sa, ca) ((sa) * P5 + (ca) * N5)
+#define C5(sa, ca) ((ca) * P5 - (sa) * N5)
 
     /* angle differences that occur (RK names: alpha2 = gamma1 - q2, alpha3 = q1 - gamma1,
      * alpha4 = q4 - gamma2, alpha5 = gamma2 - q3) */
@@ -176,8 +255,8 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         /* seed: D12 (CK) reads right only with a double negative: m0 l1 (sx sin th1 + sz cos th1) */
         DS(1, 2, m0 * (l1p * S0(s[1], c[1]) + r1 * S0(sg1, cg1)));
         DS(1, 3, m0 * (l2p * S0(s[2], c[2]) + r2 * S0(sg1, cg1)));
-        DS(1, 8, m0 * (sz * c[0] - sx * s[0]));
-        DS(1, 9, m0 * (sx * c[0] + sz * s[0]));
+        DS(1, 8, m0 * N0);
+        DS(1, 9, m0 * P0);
         DS(2, 2, m->K1 + 2 * r1 * b1 * ca3);
         /* seed: D23RK prints m0 (l1 + s1) r2 where (m0 l1 + m1 s1) r2 is meant */
         DS(2, 3, b1 * l2p * c12 + mk * r1 * l2p * ca2 + b1 * r2 * ca3 + mk * r1 * r2);
@@ -199,8 +278,8 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         DS(5, 9, b1 * s[4] + mk * r1 * sg2);
         DS(6, 6, m->J0);
         /* seed: D68 (CK) reads right only with a double negative: m0 (sz cos q5 - sx sin q5) */
-        DS(6, 8, m0 * (sz * c[5] - sx * s[5]));
-        DS(6, 9, m0 * (sx * c[5] + sz * s[5]));
+        DS(6, 8, m0 * N5);
+        DS(6, 9, m0 * P5);
         DS(7, 7, m->J3);
         DS(7, 8, -m3 * s3 * c[6]);
         DS(7, 9, -m3 * s3 * s[6]);
@@ -237,21 +316,21 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
         /* seed: printed as "H2RK", and with alpha5 where alpha6 = gamma2 - q5 is meant */
         H[5] = m0 * (l2p * dq[3] * C5(s[3], c[3]) + l1p * dq[4] * C5(s[4], c[4]) + rdg2 * C5(sg2, cg2));
         H[6] = 0;
-        H[7] = -m0 * dq[0] * (sx * c[0] + sz * s[0]) - b1 * (dq[1] * s[1] + dq[4] * s[4])
+        H[7] = -m0 * dq[0] * P0 - b1 * (dq[1] * s[1] + dq[4] * s[4])
              - b2 * (dq[2] * s[2] + dq[3] * s[3]) - mk * (rdg1 * sg1 + rdg2 * sg2)
-             - m0 * dq[5] * (sx * c[5] + sz * s[5]) + m3 * s3 * dq[6] * s[6];
-        H[8] = m0 * dq[0] * (sz * c[0] - sx * s[0]) + b1 * (dq[1] * c[1] + dq[4] * c[4])
+             - m0 * dq[5] * P5 + m3 * s3 * dq[6] * s[6];
+        H[8] = m0 * dq[0] * N0 + b1 * (dq[1] * c[1] + dq[4] * c[4])
              + b2 * (dq[2] * c[2] + dq[3] * c[3]) + mk * (rdg1 * cg1 + rdg2 * cg2)
-             + m0 * dq[5] * (sz * c[5] - sx * s[5]) - m3 * s3 * dq[6] * c[6];
+             + m0 * dq[5] * N5 - m3 * s3 * dq[6] * c[6];
     }
 
     if (Q) {
-        Q[0] = m0 * g * (sx * c[0] + sz * s[0]);
+        Q[0] = m0 * g * P0;
         Q[1] = g * (b1 * s[1] + mk * r1 * sg1);
         Q[2] = g * (b2 * s[2] + mk * r2 * sg1);
         Q[3] = g * (b2 * s[3] + mk * r2 * sg2);
         Q[4] = g * (b1 * s[4] + mk * r1 * sg2);
-        Q[5] = m0 * g * (sx * c[5] + sz * s[5]);
+        Q[5] = m0 * g * P5;
         Q[6] = -m3 * s3 * g * s[6];     /* seed: Q7 lost its minus sign */
         Q[7] = 0;
         Q[8] = m->M * g;
@@ -277,6 +356,20 @@ void b7_input_matrix(const b7_model *m, double B[B7_NX * B7_NU])
     BS(6, 6, -1);
     BS(7, 3, 1);  BS(7, 4, 1);
 #undef BS
+}
+
+/* B Gamma without the zeros of B (b7_input_matrix): the same sums, in the same order. */
+void b7_apply_input(const b7_model *m, const double G[B7_NU], double f[B7_NX])
+{
+    const double c = m->c;
+    f[0] = -G[0];
+    f[1] = G[0] + -c * G[1];
+    f[2] = c * G[1] + -G[2];
+    f[3] = -G[3] + c * G[4];
+    f[4] = -c * G[4] + G[5];
+    f[5] = -G[5];
+    f[6] = G[2] + G[3];
+    f[7] = f[8] = 0;
 }
 
 /* ---- legs: the ankle and its derivatives (model_spec sections 1, 8, 9) --------------------- */
