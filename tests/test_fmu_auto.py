@@ -64,10 +64,13 @@ def test_modes_follow_the_manual_contacts_when_off():
 
 COLS = list(S.X_NAMES + S.XD_NAMES) + ["FxL", "FzL", "MyL", "FxR", "FzR", "MyR", "constraint_error",
                                        "solver_steps", "solver_rejected"]
-# sha256 of these columns of three runs, recorded with the FMU before contact_auto existed
-OFF_HASHES = ("f4b27eb2801ef76045fb66e75cb5b3ba6a03a3f795ea77ce7cdbe49e726f3ad3",
-              "e146b2a33748f40278b9d0b03908cceef33cd2c073d9c35de93e69ef99140e18",
-              "931384fea4a895a537e01a8a54ea02a03ee35af2eff51e6b59541efaf570b112")
+# sha256 of these columns of three runs: a change detector for the contact_auto = false path. First
+# recorded with the FMU before contact_auto existed; re-recorded when the core's speed work (sincos,
+# unrolled solves) changed the round-off, after checking that those runs and the new ones differ by
+# 1.2e-14 / 1.8e-14 relative at most (gcc -O2, x86-64 glibc). Re-record only for such a change.
+OFF_HASHES = ("f557d4a1fbdc37f25b763eb4cc93e4e7092e63d943f4bed5b45a911cca5db955",
+              "273cd31f120ceb0f30ca0902a6315ad86d6e8917bcb0de637b19803c053f549a",
+              "b83b80667faf2905d4e249de41c2c686f59d312750e5c445ffa715e3919f7e3b")
 
 
 def test_contact_auto_false_is_bit_identical_to_before():
