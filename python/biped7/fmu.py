@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import atexit
 import ctypes
+from collections.abc import Mapping
 import itertools
 import os
 import shutil
@@ -190,6 +191,51 @@ def _shared_logger():
     return _logger_callback
 
 
+class OutputView(Mapping):
+    """The FMU's outputs at one communication point, name -> value (Real: float, Boolean: bool,
+    Integer: int), read-only: a dict's reading interface over arrays read once, without building a
+    dict of ~130 entries at every step of a feedback law. Each view holds its own copy of the values
+    (it stays valid after the step); :meth:`copy` gives a plain dict."""
+
+    __slots__ = ("_index", "_arrays", "_gather")
+
+    def __init__(self, index, gather, real, boolean, integer):
+        self._index = index        # name -> (0 Real / 1 Boolean / 2 Integer, position)
+        self._gather = gather      # cache shared by the views of one instance: names -> positions
+        self._arrays = (real, boolean, integer)
+
+    def __getitem__(self, name):
+        kind, j = self._index[name]
+        v = self._arrays[kind][j]
+        return float(v) if kind == 0 else (bool(v) if kind == 1 else int(v))
+
+    def array(self, names):
+        """The Real outputs ``names`` (a tuple) as a new float array, in that order (one gather)."""
+        idx = self._gather.get(names)
+        if idx is None:
+            bad = [n for n in names if self._index[n][0] != 0]
+            if bad:
+                raise KeyError(f"OutputView.array: only Real outputs, not {bad}")
+            idx = self._gather[names] = np.array([self._index[n][1] for n in names])
+        return self._arrays[0][idx]
+
+    def __iter__(self):
+        return iter(self._index)
+
+    def __len__(self):
+        return len(self._index)
+
+    def __contains__(self, name):
+        return name in self._index
+
+    def copy(self):
+        """A plain dict of the current values."""
+        return dict(self.items())
+
+    def __repr__(self):
+        return f"OutputView({len(self)} outputs)"
+
+
 class Instance:
     """One ``FMU2Slave`` of the biped FMU with its log captured.
 
@@ -233,6 +279,35 @@ class Instance:
         self._vr_int = [info.vr(n) for n in self._out_int]
         self._vr_inputs = [info.vr(n) for n in INPUT_NAMES]
         self._vr_contacts = [info.vr("contact_left"), info.vr("contact_right")]
+        self._bind_fast_calls()
+        self._view_index = None
+
+    def _bind_fast_calls(self):
+        """The calls of every communication step go straight to the FMU's ctypes functions with
+        value-reference arrays and value buffers made once (fmpy's wrappers convert lists each call:
+        ~30 us of a ~40 us step). Errors are raised exactly as :meth:`_call` raises them."""
+        from ctypes import POINTER, c_double, c_int, c_uint
+        fns = self.fmu._functions
+        self._c_get_real, self._c_get_int = fns["fmi2GetReal"], fns["fmi2GetInteger"]
+        self._c_get_bool, self._c_set_real = fns["fmi2GetBoolean"], fns["fmi2SetReal"]
+        self._c_do_step = fns["fmi2DoStep"]
+
+        def vrs(v):
+            return (c_uint * max(len(v), 1))(*v)
+        self._cvr_real, self._cvr_bool = vrs(self._vr_real), vrs(self._vr_bool)
+        self._cvr_int, self._cvr_inputs = vrs(self._vr_int), vrs(self._vr_inputs)
+        self._buf_real = np.zeros(len(self._vr_real))
+        self._buf_bool = np.zeros(max(len(self._vr_bool), 1), dtype=np.int32)
+        self._buf_int = np.zeros(max(len(self._vr_int), 1), dtype=np.int32)
+        self._buf_inputs = np.zeros(6)
+        self._p_real = self._buf_real.ctypes.data_as(POINTER(c_double))
+        self._p_bool = self._buf_bool.ctypes.data_as(POINTER(c_int))
+        self._p_int = self._buf_int.ctypes.data_as(POINTER(c_int))
+        self._p_inputs = self._buf_inputs.ctypes.data_as(POINTER(c_double))
+
+    def _check_status(self, what, status, mark):
+        if status > 1:   # fmi2Discard, fmi2Error, fmi2Fatal
+            raise self._error(what, mark, status)
 
     # ---- log -----------------------------------------------------------------------------
     def _logger(self, status, category, message):
@@ -320,7 +395,10 @@ class Instance:
 
     def set_inputs(self, gamma):
         """Gamma1..Gamma6 (N.m), held over the next step."""
-        self._call("fmi2SetReal", self.fmu.setReal, self._vr_inputs, [float(g) for g in gamma])
+        self._buf_inputs[:] = gamma
+        mark = len(self.log)
+        self._check_status("fmi2SetReal", self._c_set_real(self.fmu.component, self._cvr_inputs, 6, self._p_inputs),
+                           mark)
 
     def set_contacts(self, contact_left, contact_right):
         """Mode switch at the current communication point (tunable parameters)."""
@@ -330,24 +408,50 @@ class Instance:
                     info.enum_value("contact_right", contact_right)])
 
     def do_step(self, t, h):
-        self._call("fmi2DoStep", self.fmu.doStep, currentCommunicationPoint=t, communicationStepSize=h)
+        mark = len(self.log)
+        self._check_status("fmi2DoStep", self._c_do_step(self.fmu.component, t, h, 1), mark)
         self.time = t + h
 
-    def real_outputs(self):
-        """The Real outputs (``self._out_real`` order) as a float array."""
-        return np.array(self._call("fmi2GetReal", self.fmu.getReal, self._vr_real), dtype=float)
+    def real_outputs(self, out=None):
+        """The Real outputs (``self._out_real`` order) as a float array (written into ``out`` if given)."""
+        mark = len(self.log)
+        self._check_status("fmi2GetReal", self._c_get_real(self.fmu.component, self._cvr_real, len(self._vr_real),
+                                                           self._p_real), mark)
+        if out is None:
+            return self._buf_real.copy()
+        out[:] = self._buf_real
+        return out
 
     def other_outputs(self):
-        b = self._call("fmi2GetBoolean", self.fmu.getBoolean, self._vr_bool) if self._vr_bool else []
-        i = self._call("fmi2GetInteger", self.fmu.getInteger, self._vr_int) if self._vr_int else []
-        return list(b), list(i)
+        """(Boolean outputs, Integer outputs) as int32 arrays (views of reused buffers: copy to keep)."""
+        mark = len(self.log)
+        fmu = self.fmu
+        if self._vr_bool:
+            self._check_status("fmi2GetBoolean", self._c_get_bool(fmu.component, self._cvr_bool, len(self._vr_bool),
+                                                                  self._p_bool), mark)
+        if self._vr_int:
+            self._check_status("fmi2GetInteger", self._c_get_int(fmu.component, self._cvr_int, len(self._vr_int),
+                                                                 self._p_int), mark)
+        return self._buf_bool[:len(self._vr_bool)], self._buf_int[:len(self._vr_int)]
+
+    def output_view(self):
+        """Every output at the current time as a read-only :class:`OutputView` (a mapping name ->
+        value, float/bool/int): what a feedback law gets at every step."""
+        if self._view_index is None:
+            index = {n: (0, j) for j, n in enumerate(self._out_real)}
+            index.update({n: (1, j) for j, n in enumerate(self._out_bool)})
+            index.update({n: (2, j) for j, n in enumerate(self._out_int)})
+            self._view_index, self._view_gather = index, {}
+        real = self.real_outputs()
+        b, i = self.other_outputs()
+        return OutputView(self._view_index, self._view_gather, real, b.copy(), i.copy())
 
     def outputs(self):
         """Every output at the current time, as a dict name -> value (float, bool or int)."""
         y = dict(zip(self._out_real, self.real_outputs().tolist()))
         b, i = self.other_outputs()
-        y.update(zip(self._out_bool, (bool(v) for v in b)))
-        y.update(zip(self._out_int, (int(v) for v in i)))
+        y.update(zip(self._out_bool, (v != 0 for v in b.tolist())))
+        y.update(zip(self._out_int, i.tolist()))
         return y
 
     def get_real(self, names):

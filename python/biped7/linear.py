@@ -377,6 +377,9 @@ def uncontrollable_modes(A, B, dt=None):
     return bad
 
 
+_STATE_ORDER = tuple(X_NAMES) + tuple(XD_NAMES)
+
+
 class LQRController:
     """An LQR state feedback about an equilibrium, usable as ``torques=`` of :func:`biped7.simulate`.
 
@@ -413,6 +416,7 @@ class LQRController:
         self.residual = residual
         self.knee, self.contact_left, self.contact_right = knee, contact_left, contact_right
         self.params = params
+        self._K_full = None
 
     @property
     def start(self):
@@ -426,7 +430,15 @@ class LQRController:
         return np.concatenate([self.Npinv @ (X - self.X0), self.Npinv @ Xd])
 
     def __call__(self, t, y):
-        return self.Gamma_eq - self.K @ self.state(y)
+        # Gamma_eq - K s with s = blockdiag(N+, N+) [X - X0; Xd]: the gain folded onto the 18
+        # coordinates once, so a call is one gather and one 6 x 18 product
+        if self._K_full is None:
+            k = self.Npinv.shape[0]
+            self._K_full = np.hstack([self.K[:, :k] @ self.Npinv, self.K[:, k:] @ self.Npinv])
+            self._x_ref = np.concatenate([self.X0, np.zeros(len(XD_NAMES))])
+        gather = getattr(y, "array", None)
+        x = gather(_STATE_ORDER) if gather is not None else np.fromiter((y[n] for n in _STATE_ORDER), float, 18)
+        return self.Gamma_eq - self._K_full @ (x - self._x_ref)
 
     def __repr__(self):
         return (f"LQRController({mode_name(self.knee, self.contact_left, self.contact_right)}, "

@@ -155,7 +155,8 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
           the first time);
         - a table of shape (number of steps, 6): row k is held over the step [t_k, t_k+1);
         - a callable ``f(t, y) -> 6 torques``: a feedback law evaluated at every communication
-          point t_k; ``y`` is the dict of all FMU outputs at t_k (the states q0.., dq0.. among them;
+          point t_k; ``y`` is a read-only mapping (:class:`biped7.fmu.OutputView`, used like a
+          dict: ``y['q6']``; valid during the call, ``dict(y)`` keeps a copy) of all FMU outputs at t_k (the states q0.., dq0.. among them;
           the outputs that depend on the torques, ddq0.. and the wrenches, are those of the
           previous step's torques). A :class:`biped7.LQRController` is such a callable.
     step : float
@@ -238,11 +239,18 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
                 G = source[k]
                 inst.set_inputs(G)
             elif kind == "feedback":
-                y = inst.outputs()
-                G = _check.gamma(source(t, y), f"torques returned by the feedback law at t = {t:g} s")
+                y = inst.output_view()
+                out = source(t, y)
+                try:
+                    G = np.asarray(out, dtype=float)
+                except (TypeError, ValueError):
+                    G = None
+                # the full check (and its message) only on failure
+                if G is None or G.shape != (6,) or not np.isfinite(G).all():
+                    G = _check.gamma(out, f"torques returned by the feedback law at t = {t:g} s")
                 inst.set_inputs(G)
             gam[k] = G
-            reals[k] = inst.real_outputs()
+            inst.real_outputs(out=reals[k])
             b, i = inst.other_outputs()
             bools[k], ints[k] = b, i
             if k < n:
