@@ -18,6 +18,7 @@ from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAM
 from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
 from .simulation import outputs_at_start, simulate
+from . import gait  # noqa: E402  (minimum-torque gaits and walking: biped7.gait)
 
 __all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "default_weights",

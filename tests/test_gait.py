@@ -1,0 +1,173 @@
+"""biped7.gait: an optimised gait re-checked independently of the optimiser's own constraint code.
+
+Every check recomputes its quantity from the gait's X(t), Xd(t), Gamma(t) with the C core's public
+binding (kinematics, contact rows, forward dynamics, impact, centre of pressure) or with scipy's
+Bernstein polynomials; nothing is read back from the optimiser's constraint vector.
+"""
+import numpy as np
+import pytest
+from scipy.interpolate import BPoly
+
+from biped7 import gait as G
+from biped7.core import Core
+
+KNEE, SPEED = "RK", 0.4
+
+
+@pytest.fixture(scope="module")
+def gait():
+    # CI-size: degree 4, a coarse grid, one start (the full study is examples/gait_ck_vs_rk.py)
+    return G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21)
+
+
+@pytest.fixture(scope="module")
+def core():
+    return Core(KNEE)
+
+
+@pytest.fixture(scope="module")
+def fine(gait):
+    return gait.sample(1001)
+
+
+def _bezier(gait):
+    """q1..q6 and their first two time derivatives as scipy BPoly objects on [0, T]."""
+    c = gait.alpha.T[:, None, :]                   # (degree + 1, 1 interval, 6 coordinates)
+    b = BPoly(c, [0.0, gait.period])
+    return b, b.derivative(1), b.derivative(2)
+
+
+def test_interface_fields(gait):
+    assert gait.knee == KNEE and gait.speed == SPEED
+    assert gait.step_length == pytest.approx(SPEED * gait.period, rel=1e-12)
+    n = gait.time.size
+    assert gait.X.shape == (n, 9) and gait.Xd.shape == (n, 9) and gait.Gamma.shape == (n, 6)
+    assert gait.time[0] == 0 and gait.time[-1] == pytest.approx(gait.period)
+    assert set(gait.start) == {f"{p}{n}" for p in ("", "d") for n in
+                               ("q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH")}
+    assert all(v >= 0 for v in gait.margins.values()), gait.margins
+
+
+def test_motion_is_the_bezier_design_and_stays_on_the_stance_foot(gait, core, fine):
+    t, X, Xd, Xdd, Gam, F = fine
+    q, dq, ddq = (b(t) for b in _bezier(gait))
+    assert np.max(np.abs(X[:, 1:7] - q)) < 1e-12
+    assert np.max(np.abs(Xd[:, 1:7] - dq)) < 1e-10
+    assert np.max(np.abs(Xdd[:, 1:7] - ddq)) < 1e-8
+    # left foot flat with the ankle at x = 0, and not moving
+    err = max(core.constraint_error(x, "flat", "none", (0.0, 0.0)) for x in X[::10])
+    assert err < 1e-12
+    for i in range(0, t.size, 50):
+        A, drift, _ = core.contact_rows("left", "flat", X[i], Xd[i])
+        assert np.max(np.abs(A @ Xd[i])) < 1e-12
+
+
+def test_forward_dynamics_of_the_torques_reproduces_the_design(gait, core, fine):
+    """The core's FD of the gait's torques gives the designed (Bezier) accelerations to 1e-9, and
+    the core's own inverse dynamics gives the same torques."""
+    t, X, Xd, Xdd, Gam, F = fine
+    ddq = _bezier(gait)[2](t)
+    worst_fd = worst_id = 0.0
+    for i in range(0, t.size, 5):
+        xdd, Ff, info = core.forward_dynamics(X[i], Xd[i], Gam[i], "flat", "none")
+        worst_fd = max(worst_fd, np.max(np.abs(xdd[1:7] - ddq[i])), np.max(np.abs(xdd - Xdd[i])))
+        g_id, _, res, info = core.inverse_dynamics(X[i], Xd[i], Xdd[i], "flat", "none")
+        assert info["unique"]
+        worst_id = max(worst_id, np.max(np.abs(g_id - Gam[i])))
+        assert np.allclose(Ff[:3], F[i], atol=1e-8)
+    assert worst_fd < 1e-9
+    assert worst_id < 1e-9
+    # and the hip really moves with those accelerations (finite differences of the velocities)
+    dt = t[1] - t[0]
+    num = (Xd[2:, 7:] - Xd[:-2, 7:]) / (2 * dt)
+    assert np.max(np.abs(num - Xdd[1:-1, 7:])) < 1e-4
+
+
+def test_constraints_hold_on_a_fine_grid(gait, core, fine):
+    t, X, Xd, Xdd, Gam, F = fine
+    p, L = core.params, gait.limits
+    Mg = core.total_mass * p["g"]
+    s = t / gait.period
+    kin = [core.kinematics(X[i], Xd[i]) for i in range(t.size)]
+    for i in range(t.size):
+        _, Ff, _ = core.forward_dynamics(X[i], Xd[i], Gam[i], "flat", "none")
+        Fx, Fz, My = Ff[:3]
+        assert Fz >= L["min_normal_force"] * Mg
+        assert abs(Fx) <= p["mu"] * Fz
+        x, ok = core.center_of_pressure(X[i], "left", "flat", Ff[:3])
+        assert ok and -p["lp"] + L["cop_margin"] <= x <= p["Lp"] - p["lp"] - L["cop_margin"]
+        k = kin[i]
+        if 0 < s[i] < 1:
+            prof = L["clearance"] * (4 * s[i] * (1 - s[i])) ** 2
+            assert k["heel"][1][1] >= prof and k["toe"][1][1] >= prof
+        assert np.all(np.abs(k["dth"]) <= L["joint_speed"])
+    assert np.max(np.abs(Gam)) <= L["torque"]
+    flex = np.concatenate([X[:, 2] - X[:, 1], X[:, 3] - X[:, 4]])
+    assert flex.min() >= L["knee_flexion_min"] and flex.max() <= L["knee_flexion_max"]
+    # clearance of 1 cm at mid-step (the profile's peak)
+    mid = kin[t.size // 2]
+    assert min(mid["heel"][1][1], mid["toe"][1][1]) >= 0.01
+    # touchdown: right sole flat on the ground at x = d, both corners moving down
+    k = kin[-1]
+    assert abs(k["heel"][1][1]) < 1e-12 and abs(k["toe"][1][1]) < 1e-12
+    assert k["ankle"][1][0] == pytest.approx(gait.step_length, abs=1e-12)
+    for corner in ("heel", "toe"):
+        A, _, _ = core.contact_rows("right", corner, X[-1], Xd[-1])
+        assert (A @ Xd[-1])[1] <= -L["landing_speed"]
+
+
+def test_impact_is_consistent_and_the_gait_periodic(gait, core, fine):
+    t, X, Xd, *_ = fine
+    p = core.params
+    Xp, imp = core.impact(X[-1], Xd[-1], "none", "flat")
+    # landing foot: heel and toe impulses (moment balance about the ankle) both push
+    Px, Pz, My = imp[3:6]
+    toe = (My - p["hp"] * Px + p["lp"] * Pz) / p["Lp"]
+    heel = Pz - toe
+    assert heel >= 0 and toe >= 0
+    assert np.all(imp[:3] == 0)
+    for corner in ("heel", "toe"):
+        A, _, _ = core.contact_rows("right", corner, X[-1], Xp)
+        assert np.max(np.abs(A @ Xp)) < 1e-12          # landing corners stop
+        A, _, _ = core.contact_rows("left", corner, X[-1], Xp)
+        assert (A @ Xp)[1] > 0                        # released rear corners move up
+    # holding the rear foot too would need a pulling impulse: that set is not the consistent one
+    _, imp2 = core.impact(X[-1], Xd[-1], "flat", "flat")
+    toe2 = (imp2[2] - p["hp"] * imp2[0] + p["lp"] * imp2[1]) / p["Lp"]
+    assert min(toe2, imp2[1] - toe2) < 0
+    chosen = G.consistent_impact(core, X[-1], Xd[-1], "right")
+    assert chosen["contacts"] == ("none", "flat") and chosen["consistent"]
+    # periodic: legs swapped and the hip moved back by d give the start again
+    Xs = G.relabel(X[-1]).copy()
+    Xs[7] -= gait.step_length
+    assert np.max(np.abs(Xs - X[0])) < 1e-8
+    assert np.max(np.abs(G.relabel(Xp) - Xd[0])) < 1e-8
+    start = np.array([gait.start[n] for n in ("q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH")])
+    assert np.max(np.abs(start - X[0])) < 1e-14
+
+
+def test_cost_recomputed(gait, fine):
+    """C = (1/d) int Gamma^T Gamma dt by Simpson on the fine samples, against the reported cost."""
+    from scipy.integrate import simpson
+    t, X, Xd, Xdd, Gam, F = fine
+    C = simpson(np.sum(Gam ** 2, axis=1), x=t) / gait.step_length
+    assert C == pytest.approx(gait.cost, rel=1e-6)
+
+
+def test_an_impossible_speed_names_the_violated_constraint():
+    with pytest.raises(G.GaitInfeasible) as e:
+        G.optimize("CK", 3.0, degree=4, starts=[0.6], n_grid=15, refine=0, maxiter=40)
+    msg = str(e.value)
+    assert e.value.constraint in G.DEFAULT_LIMITS or e.value.constraint in e.value.margins
+    assert f"'{e.value.constraint}' is violated" in msg and "3.0 m/s" in msg
+    assert e.value.margins[e.value.constraint] < 0
+
+
+@pytest.mark.parametrize("kw, word", [({"degree": 3}, "degree"), ({"speed": -0.1}, "speed"),
+                                      ({"speed": float("nan")}, "speed"), ({"knee": "XK"}, "knee"),
+                                      ({"method": "bfgs"}, "method"), ({"limits": {"torqe": 1}}, "torqe")])
+def test_bad_requests(kw, word):
+    args = dict(knee="CK", speed=0.4)
+    args.update(kw)
+    with pytest.raises(ValueError, match=word):
+        G.optimize(args.pop("knee"), args.pop("speed"), **args)
