@@ -295,6 +295,39 @@ class Gait:
         r = ev.evaluate(self.alpha, self.period, s)
         return s * self.period, r["X"], r["Xd"], r["Xdd"], r["Gamma"], r["F"][:, :3]
 
+    def result(self, n=None):
+        """The designed step as a numpy structured array with the columns of a :func:`biped7.simulate`
+        result that describe it (time, q0..zH, dq0..dzH, ddq0..ddzH, Gamma1..6, FxL FzL MyL (FxR..
+        zero), xCoPL, th1..th6, dth1..dth6, the sole corners, xCoM zCoM): plotting helpers take it."""
+        if n is None:
+            t, X, Xd, Xdd, Gam, F = self.time, self.X, self.Xd, self.Xdd, self.Gamma, self.F
+        else:
+            t, X, Xd, Xdd, Gam, F = self.sample(n)
+        core = _core.Core(self.knee, self.params)
+        names = (["time"] + list(_core.X_NAMES) + ["d" + x for x in _core.X_NAMES]
+                 + ["dd" + x for x in _core.X_NAMES] + [f"Gamma{i}" for i in range(1, 7)]
+                 + ["FxL", "FzL", "MyL", "FxR", "FzR", "MyR", "xCoPL"]
+                 + [f"th{i}" for i in range(1, 7)] + [f"dth{i}" for i in range(1, 7)]
+                 + ["xHeelL", "zHeelL", "xToeL", "zToeL", "xHeelR", "zHeelR", "xToeR", "zToeR",
+                    "xCoM", "zCoM"])
+        out = np.zeros(len(t), dtype=[(k, float) for k in names])
+        out["time"] = t
+        for i, x in enumerate(_core.X_NAMES):
+            out[x], out["d" + x], out["dd" + x] = X[:, i], Xd[:, i], Xdd[:, i]
+        for i in range(6):
+            out[f"Gamma{i + 1}"] = Gam[:, i]
+        out["FxL"], out["FzL"], out["MyL"] = F[:, 0], F[:, 1], F[:, 2]
+        for j in range(len(t)):
+            k = core.kinematics(X[j], Xd[j])
+            out["xCoPL"][j] = core.center_of_pressure(X[j], "left", "flat", F[j])[0]
+            for i in range(6):
+                out[f"th{i + 1}"][j], out[f"dth{i + 1}"][j] = k["th"][i], k["dth"][i]
+            for f, sd in ((0, "L"), (1, "R")):
+                out["xHeel" + sd][j], out["zHeel" + sd][j] = k["heel"][f]
+                out["xToe" + sd][j], out["zToe" + sd][j] = k["toe"][f]
+            out["xCoM"][j], out["zCoM"][j] = k["com"]
+        return out
+
     def summary(self):
         """One line: speed, d, T, C, cost of transport and peak torques."""
         pk = " ".join(f"{v:.1f}" for v in self.peak_torques)
@@ -731,6 +764,189 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
     return gait
 
 
-def walk(gait, steps, *, fmu=None, **kwargs):
-    """Walk the gait on the FMU in closed loop (needs the FMU's contact_auto)."""
-    raise NotImplementedError("biped7.gait.walk needs the FMU's automatic contact (branch auto)")
+# ---- walking on the FMU -----------------------------------------------------------------------
+
+class GaitController:
+    """Feedforward plus computed-torque feedback along a gait, for ``simulate(torques=...)``.
+
+    The stance foot is the one the gait's current step stands on; the step starts (phase s = 0) at
+    the touchdown of the other foot, read from the FMU outputs (``mode_left``, ``mode_right``: the
+    swing foot touching the ground in any mode after 30 % of a step; the time is the FMU's
+    ``last_event_time``, located inside the communication step). With the right foot as stance the
+    measured state is relabelled (legs swapped) and the torques mapped back (Gamma1..6 reversed).
+    The law, in the six independent coordinates p = q1..q6 of the flat stance:
+
+        p''_ref = p''_d(s) + kp (p_d(s) - p) + kd (p'_d(s) - p')
+        Gamma   = inverse dynamics of the controller's model (flat stance) for p''_ref
+
+    which is the feedforward Gamma_d(s) exactly when the robot is on the reference. The phase runs
+    on time, s = (t - t_step) / T; past s = 1 (a late touchdown) the Bezier polynomials are
+    extrapolated up to ``s_max``.
+
+    Parameters
+    ----------
+    gait : Gait
+    kp, kd : float
+        Feedback gains (1/s^2, 1/s) on every coordinate.
+    params : dict, optional
+        The controller's model parameters (default: the gait's); differ from the FMU's to test
+        robustness against model error.
+    """
+
+    def __init__(self, gait, kp=100.0, kd=20.0, params=None, s_max=1.3):
+        self.gait, self.kp, self.kd, self.s_max = gait, float(kp), float(kd), float(s_max)
+        cparams = dict(gait.params, **(params or {}))
+        self.core = _core.Core(gait.knee, {k: v for k, v in cparams.items() if k in _core.PARAM_NAMES})
+        self.fast = _Fast(self.core)
+        self.T = gait.period
+        self.alpha = gait.alpha
+        self.reset()
+
+    def reset(self, stance="left", t_step=0.0, t_offset=0.0):
+        self.stance, self.t_step, self.t_offset = stance, t_step, t_offset
+        self.touchdowns = []          # (time, foot) of each step change
+
+    def reference(self, s):
+        """p, p', p'' of the design at phase s (rad, rad/s, rad/s^2)."""
+        B0, B1, B2 = bernstein(self.gait.degree, np.atleast_1d(s))
+        a = self.alpha.T
+        return (B0 @ a)[0], (B1 @ a)[0] / self.T, (B2 @ a)[0] / self.T ** 2
+
+    def __call__(self, t, y):
+        t = t + self.t_offset
+        ml, mr = int(y.get("mode_left", 1)), int(y.get("mode_right", 0))
+        swing_down = mr if self.stance == "left" else ml
+        if swing_down != 0 and t - self.t_step > 0.3 * self.T:
+            self.stance = "right" if self.stance == "left" else "left"
+            self.t_step = float(y.get("last_event_time", t - self.t_offset)) + self.t_offset
+            self.touchdowns.append((self.t_step, self.stance))
+        X = np.array([y[n] for n in _core.X_NAMES])
+        Xd = np.array([y["d" + n] for n in _core.X_NAMES])
+        if self.stance == "right":
+            X, Xd = relabel(X), relabel(Xd)
+        s = min((t - self.t_step) / self.T, self.s_max)
+        pd, dpd, ddpd = self.reference(s)
+        a = ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P])
+        X, Xd = X.copy(), Xd.copy()
+        X[0], Xd[0] = 0.0, 0.0
+        Xdd = np.zeros(9)
+        Xdd[_P] = a
+        A, drift, _ = self.fast.rows(0, "flat", X[None], Xd[None])
+        Xdd[7] = -A[0, 0] @ Xdd - drift[0, 0]
+        Xdd[8] = -A[0, 1] @ Xdd - drift[0, 1]
+        G, _ = self.fast.inverse_dynamics(X[None], Xd[None], Xdd[None], A)
+        G = G[0]
+        return G[::-1].copy() if self.stance == "right" else G
+
+
+def _row_start(row):
+    start = {n: float(row[n]) for n in _core.X_NAMES}
+    start.update({"d" + n: float(row["d" + n]) for n in _core.X_NAMES})
+    return start
+
+
+_KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
+
+
+def walk(gait, steps, *, fmu=None, step=1e-3, kp=100.0, kd=20.0, params=None, controller_params=None,
+         push=None, start=None, progress=None):
+    """Walk the gait in closed loop on the FMU with its automatic contact (contact_auto).
+
+    Parameters
+    ----------
+    gait : Gait
+    steps : int
+        Steps to walk: the run lasts steps * T (+ T/2 to see the last touchdown).
+    fmu : path, optional
+    step : float
+        Communication step (s).
+    kp, kd : float
+        Gains of :class:`GaitController`.
+    params : dict, optional
+        The FMU's parameters (default: the gait's); e.g. {'m3': 22.0} for a trunk 10 % heavier than
+        the controller's model.
+    controller_params : dict, optional
+        The controller's model parameters (default: the gait's).
+    push : (time, dict), optional
+        At that time (s), add the dict's increments to the state (e.g. (3.3, {'dq6': 0.3}) for a trunk
+        push): the run is split there and restarted from the pushed state.
+    start : dict, optional
+        Start values overriding the gait's start (e.g. a perturbed initial state).
+
+    Returns
+    -------
+    The :func:`biped7.simulate` result (columns of every FMU output, mode_left, mode_right; attribute
+    ``events``), with the attribute ``touchdowns``: the (time, new stance foot) of each step change
+    the controller saw.
+    """
+    from .simulation import simulate
+    from .errors import SimulationError
+    steps = int(steps)
+    if steps < 1:
+        raise ValueError(f"steps = {steps}: must be >= 1")
+    ctrl = GaitController(gait, kp, kd, controller_params)
+    fparams = dict(gait.params, **(params or {}))
+    st = dict(gait.start, **(start or {}))
+    stop = steps * gait.period + 0.5 * gait.period
+    kw = dict(knee=gait.knee, params=fparams, step=step, fmu=fmu, torques=ctrl, contact_auto=True,
+              progress=progress)
+    if push is None:
+        res = simulate(stop, contact_left="flat", contact_right="none", start=st, **kw)
+        parts = [res]
+    else:
+        tp, dx = push
+        n1 = int(round(tp / step))
+        r1 = simulate(n1 * step, contact_left="flat", contact_right="none", start=st, **kw)
+        last = r1[-1]
+        st2 = _row_start(last)
+        for k, v in dx.items():
+            st2[k] += v
+        ctrl.t_offset = float(last["time"])
+        try:
+            r2 = simulate(stop - n1 * step, contact_left=_KINDS[int(last["mode_left"])],
+                          contact_right=_KINDS[int(last["mode_right"])], start=st2, **kw)
+        except SimulationError as e:
+            if e.result is not None:
+                e.result = _join(r1, e.result, float(last["time"]))
+            raise
+        parts = [r1, r2]
+        res = _join(r1, r2, float(last["time"]))
+    try:
+        res.touchdowns = list(ctrl.touchdowns)
+    except AttributeError:
+        pass
+    return res
+
+
+def _join(r1, r2, t_offset):
+    """Two simulate results one after the other (the second's time shifted; its first row, the
+    restart state, replaces the first's last)."""
+    r2 = r2.copy()
+    r2["time"] += t_offset
+    out = np.concatenate([np.asarray(r1)[:-1], np.asarray(r2)])
+    ev = [getattr(r, "events", None) for r in (r1, r2)]
+    if ev[0] is not None and ev[1] is not None:
+        e2 = ev[1].copy()
+        e2["time"] += t_offset
+        out = out.view(type(r1))
+        out.events = np.concatenate([ev[0], e2])
+    return out
+
+
+def step_errors(result, gait):
+    """Step-to-step periodic error: at each step change the controller saw (result.touchdowns), the
+    largest |p - p_d(0)| (rad) and |p' - p'_d(0)| (rad/s) of the six coordinates, in the frame of the
+    new stance foot, sampled at the first communication point after the touchdown."""
+    t = result["time"]
+    out = []
+    for tt, stance in getattr(result, "touchdowns", []):
+        i = int(np.searchsorted(t, tt, side="right"))
+        if i >= len(t):
+            break
+        X = np.array([result[n][i] for n in _core.X_NAMES])
+        Xd = np.array([result["d" + n][i] for n in _core.X_NAMES])
+        if stance == "right":
+            X, Xd = relabel(X), relabel(Xd)
+        out.append((tt, float(np.max(np.abs(X[_P] - gait.X[0, _P]))),
+                    float(np.max(np.abs(Xd[_P] - gait.Xd[0, _P])))))
+    return np.array(out).reshape(-1, 3)
