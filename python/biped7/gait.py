@@ -793,8 +793,9 @@ class GaitController:
         robustness against model error.
     """
 
-    def __init__(self, gait, kp=100.0, kd=20.0, params=None, s_max=1.3):
+    def __init__(self, gait, kp=100.0, kd=20.0, params=None, s_max=1.3, hold=0.0):
         self.gait, self.kp, self.kd, self.s_max = gait, float(kp), float(kd), float(s_max)
+        self.hold = float(hold)
         cparams = dict(gait.params, **(params or {}))
         self.core = _core.Core(gait.knee, {k: v for k, v in cparams.items() if k in _core.PARAM_NAMES})
         self.fast = _Fast(self.core)
@@ -824,10 +825,16 @@ class GaitController:
         Xd = np.array([y["d" + n] for n in _core.X_NAMES])
         if self.stance == "right":
             X, Xd = relabel(X), relabel(Xd)
-        s = min((t - self.t_step) / self.T, self.s_max)
+        # the torques are held over [t, t + hold): aim at the middle of that interval, where the
+        # state is predicted to first order (a zero-order hold lags by hold/2 otherwise)
+        h2 = 0.5 * self.hold
+        s = min((t + h2 - self.t_step) / self.T, self.s_max)
         pd, dpd, ddpd = self.reference(s)
-        a = ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P])
         X, Xd = X.copy(), Xd.copy()
+        if h2:
+            X[_P] += h2 * Xd[_P]
+            Xd[_P] += h2 * (ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P]))
+        a = ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P])
         X[0], Xd[0] = 0.0, 0.0
         Xdd = np.zeros(9)
         Xdd[_P] = a
@@ -884,7 +891,7 @@ def walk(gait, steps, *, fmu=None, step=1e-3, kp=100.0, kd=20.0, params=None, co
     steps = int(steps)
     if steps < 1:
         raise ValueError(f"steps = {steps}: must be >= 1")
-    ctrl = GaitController(gait, kp, kd, controller_params)
+    ctrl = GaitController(gait, kp, kd, controller_params, hold=step)
     fparams = dict(gait.params, **(params or {}))
     st = dict(gait.start, **(start or {}))
     stop = steps * gait.period + 0.5 * gait.period
