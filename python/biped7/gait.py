@@ -403,22 +403,25 @@ class _Problem:
                 "corner_vel": vel, "T": T}
 
     def impact_terms(self, X, Xd):
-        """Landing-position errors, impact of the right foot (rear released) and periodicity."""
+        """Impact of the right foot landing flat with the rear foot released: (Xd_plus, heel and toe
+        impulses (N.s), rear heel and toe z velocities after (m/s)), and the normal impulses of the
+        single-corner impacts (right heel alone, right toe alone, rear released): the order test."""
         f = self.fast
         Xp, imp = self.core.impact(X, Xd, "none", "flat")
         heel, toe = _split(imp[3:6], self.params)
-        A, _, c = f.rows(0, "heel", X[None], Xp[None])
-        v_heel = float(A[0, 1] @ Xp)
-        A, _, c = f.rows(0, "toe", X[None], Xp[None])
-        v_toe = float(A[0, 1] @ Xp)
-        return Xp, np.array([heel, toe]), np.array([v_heel, v_toe])
-
+        v = []
+        for corner in ("heel", "toe"):
+            A, _, _ = f.rows(0, corner, X[None], Xp[None])
+            v.append(float(A[0, 1] @ Xp))
+        single = np.array([self.core.impact(X, Xd, "none", corner)[1][4] for corner in ("heel", "toe")])
+        return Xp, np.array([heel, toe]), np.array(v), single
 
     # per-point constraint columns (scaled, >= 0 when met) and the step-end ones
     _POINT = ("normal_force", "friction", "cop", "cop", "clearance", "clearance",
               "knee_hyperextension", "knee_hyperextension", "knee_flexion_max", "knee_flexion_max") \
         + ("joint_speed",) * 6 + ("torque",) * 6
-    _END = ("landing_velocity",) * 2 + ("impact_impulse",) * 2 + ("liftoff_velocity",) * 2
+    _END = ("landing_velocity",) * 2 + ("impact_impulse",) * 2 + ("liftoff_velocity",) * 2 \
+        + ("landing_order",) * 2
 
     def terms(self, z, s=None):
         """cost (N^2.m^2.s/m; NaN off the quadrature), eq (8), per-point slacks (n, 22), end slacks
@@ -455,7 +458,7 @@ class _Problem:
         clear_s = np.where(inner[:, None], clear / L["clearance"], 1.0)
         flex = np.column_stack([Xc[:, 2] - Xc[:, 1], Xc[:, 3] - Xc[:, 4]])
         Xe, Xde = X[nc - 1], Xd[nc - 1]
-        Xp, cimp, vrel = self.impact_terms(Xe, Xde)
+        Xp, cimp, vrel, single = self.impact_terms(Xe, Xde)
         M = self.core.total_mass
         mu, vmax, tmax = p["mu"], L["joint_speed"], L["torque"]
         pp = np.column_stack([        # squared forms for the two-sided limits: one row per joint
@@ -466,7 +469,7 @@ class _Problem:
             flex - L["knee_flexion_min"], L["knee_flexion_max"] - flex,
             (1.0 - (dth / vmax) ** 2) / 2, (1.0 - (Gc / tmax) ** 2) / 2])
         end = np.concatenate([(-vz_end - L["landing_speed"]) / 0.1, cimp / (M * 0.1),
-                              (vrel - L["liftoff_speed"]) / 0.1])
+                              (vrel - L["liftoff_speed"]) / 0.1, single / (M * 0.1)])
         # equalities: the right ankle lands at (d, hp); the post-impact rates, relabelled, are the
         # start rates (the start position is periodic by construction of alpha)
         _, _, cR = self.fast.rows(1, "flat", Xe[None], Xde[None])
@@ -484,6 +487,7 @@ class _Problem:
             "torque": float(L["torque"] - np.max(np.abs(Gc))),
             "landing_velocity": float(np.min(-vz_end) - L["landing_speed"]),
             "impact_impulse": float(np.min(cimp)),
+            "landing_order": float(np.min(single)),
             "liftoff_velocity": float(np.min(vrel) - L["liftoff_speed"]),
             "periodicity": float(PERIODIC_TOL - np.max(np.abs(eq))),
         }
@@ -666,7 +670,7 @@ def _make_gait(prob, z, method, elapsed, n_out, s_fine, history):
 
 _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "knee_hyperextension": "rad",
           "knee_flexion_max": "rad", "joint_speed": "rad/s", "torque": "N.m", "landing_velocity": "m/s",
-          "impact_impulse": "N.s", "liftoff_velocity": "m/s", "periodicity": "(rad/s, m)"}
+          "impact_impulse": "N.s", "liftoff_velocity": "m/s", "landing_order": "N.s", "periodicity": "(rad/s, m)"}
 
 
 def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp", starts=None,
@@ -793,7 +797,7 @@ class GaitController:
         robustness against model error.
     """
 
-    def __init__(self, gait, kp=100.0, kd=20.0, params=None, s_max=1.3, hold=0.0):
+    def __init__(self, gait, kp=400.0, kd=40.0, params=None, s_max=1.3, hold=0.0):
         self.gait, self.kp, self.kd, self.s_max = gait, float(kp), float(kd), float(s_max)
         self.hold = float(hold)
         cparams = dict(gait.params, **(params or {}))
@@ -855,7 +859,7 @@ def _row_start(row):
 _KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
 
 
-def walk(gait, steps, *, fmu=None, step=1e-3, kp=100.0, kd=20.0, params=None, controller_params=None,
+def walk(gait, steps, *, fmu=None, step=1e-3, kp=400.0, kd=40.0, params=None, controller_params=None,
          push=None, start=None, progress=None):
     """Walk the gait in closed loop on the FMU with its automatic contact (contact_auto).
 
@@ -941,10 +945,12 @@ def _join(r1, r2, t_offset):
 
 
 def step_errors(result, gait):
-    """Step-to-step periodic error: at each step change the controller saw (result.touchdowns), the
-    largest |p - p_d(0)| (rad) and |p' - p'_d(0)| (rad/s) of the six coordinates, in the frame of the
-    new stance foot, sampled at the first communication point after the touchdown."""
+    """Step-to-step periodic error: at each step change the controller saw (``result.touchdowns``),
+    the largest |p - p_d| (rad) and |p' - p'_d| (rad/s) over the six coordinates, in the frame of the
+    new stance foot, at the first communication point after the touchdown, against the design at
+    that phase. Rows (touchdown time, position error, rate error)."""
     t = result["time"]
+    ref = GaitController(gait)
     out = []
     for tt, stance in getattr(result, "touchdowns", []):
         i = int(np.searchsorted(t, tt, side="right"))
@@ -954,6 +960,23 @@ def step_errors(result, gait):
         Xd = np.array([result["d" + n][i] for n in _core.X_NAMES])
         if stance == "right":
             X, Xd = relabel(X), relabel(Xd)
-        out.append((tt, float(np.max(np.abs(X[_P] - gait.X[0, _P]))),
-                    float(np.max(np.abs(Xd[_P] - gait.Xd[0, _P])))))
+        pd, dpd, _ = ref.reference((t[i] - tt) / gait.period)
+        out.append((tt, float(np.max(np.abs(X[_P] - pd))), float(np.max(np.abs(Xd[_P] - dpd)))))
     return np.array(out).reshape(-1, 3)
+
+
+def tracking_errors(result, gait):
+    """Largest |p - p_d(s)| (rad) of the six coordinates in the stance frame along the run, at every
+    communication point, with the phase from ``result.touchdowns`` (the first step starts at t = 0)."""
+    t = result["time"]
+    ref = GaitController(gait)
+    steps = [(0.0, "left")] + list(getattr(result, "touchdowns", []))
+    err = np.full(len(t), np.nan)
+    for k, (ta, stance) in enumerate(steps):
+        tb = steps[k + 1][0] if k + 1 < len(steps) else np.inf
+        for i in np.where((t >= ta) & (t < tb))[0]:
+            X = np.array([result[n][i] for n in _core.X_NAMES])
+            if stance == "right":
+                X = relabel(X)
+            err[i] = np.max(np.abs(X[_P] - ref.reference(min((t[i] - ta) / gait.period, ref.s_max))[0]))
+    return err
