@@ -28,13 +28,23 @@ KNEES = ("CK", "RK")
 JOINTS = ("ankle L", "knee L", "hip L", "hip R", "knee R", "ankle R")
 
 
+def joint_cost(g):
+    """C with the knee motor torques referred to the knee joint (c Gamma2, c Gamma5; c = r1/(r1 + r2)
+    for RK, 1 for CK): what C would be with a knee gear that removes the RK transmission's factor."""
+    from scipy.integrate import simpson
+    c = g.params["r1"] / (g.params["r1"] + g.params["r2"]) if g.knee == "RK" else 1.0
+    Gj = g.Gamma.copy()
+    Gj[:, [1, 4]] *= c
+    return simpson((Gj ** 2).sum(axis=1), x=g.time) / g.step_length
+
+
 def table(gaits):
-    head = ("| knee | v (m/s) | C (N²m²s/m) | CoT | d (m) | T (s) | peak \\|Γ\\| ankle/knee/hip stance "
-            "| peak \\|Γ\\| hip/knee/ankle swing (N.m) | time (s) |")
-    lines = [head, "|" + "---|" * 9]
+    head = ("| knee | v (m/s) | C (N²m²s/m) | C, knee torque at the joint | CoT | d (m) | T (s) "
+            "| peak \\|Γ\\| ankle/knee/hip stance | peak \\|Γ\\| hip/knee/ankle swing (N.m) | time (s) |")
+    lines = [head, "|" + "---|" * 10]
     for (knee, v), g in sorted(gaits.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         pk = g.peak_torques
-        lines.append(f"| {knee} | {v:.1f} | {g.cost:.1f} | {g.cost_of_transport:.4f} | "
+        lines.append(f"| {knee} | {v:.1f} | {g.cost:.1f} | {joint_cost(g):.1f} | {g.cost_of_transport:.4f} | "
                      f"{g.step_length:.3f} | {g.period:.3f} | {pk[0]:.1f} / {pk[1]:.1f} / {pk[2]:.1f} | "
                      f"{pk[3]:.1f} / {pk[4]:.1f} / {pk[5]:.1f} | {g.solve_time:.0f} |")
     return "\n".join(lines)
@@ -45,6 +55,9 @@ def plot_costs(gaits):
     for knee, mk in zip(KNEES, ("o-", "s--")):
         v = [s for s in SPEEDS if (knee, s) in gaits]
         axs[0].plot(v, [gaits[knee, s].cost for s in v], mk, label=knee)
+        if knee == "RK":
+            axs[0].plot(v, [joint_cost(gaits[knee, s]) for s in v], "s:", color="tab:orange", alpha=0.7,
+                        label="RK, knee torque at the joint (c Γ)")
         axs[1].plot(v, [gaits[knee, s].cost_of_transport for s in v], mk, label=knee)
     axs[0].set_ylabel("C = (1/d) ∫ Γ·Γ dt  (N² m² s / m)")
     axs[1].set_ylabel("mechanical cost of transport")
@@ -83,7 +96,7 @@ def plot_step(gaits, v):
 
 
 def plot_strip(gaits, v):
-    fig, axs = plt.subplots(2, 1, figsize=(12, 5.5))
+    fig, axs = plt.subplots(1, 2, figsize=(11, 7))
     for ax, knee in zip(axs, KNEES):
         g = gaits.get((knee, v))
         if g is None:
@@ -100,7 +113,8 @@ def plot_strip(gaits, v):
         ax.set_aspect("equal")
         ax.set_xlim(-g.step_length - 0.2, g.step_length + 0.35)
         ax.set_ylim(-0.03, 1.3)
-        ax.set_title(f"{knee} at {v} m/s: one step, stance left (blue); swing corners' paths", fontsize=10)
+        ax.set_title(f"{knee} at {v} m/s: one step on the left foot (blue)\nswing heel (-) and toe (--) paths",
+                     fontsize=10)
     return plotting._save(fig, OUT / f"gait_strip_{v:.1f}.png")
 
 

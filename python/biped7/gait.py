@@ -43,6 +43,11 @@ fine grid where the worst points are added to the grid and the problem solved ag
 ``torque``                    |Gamma_i| <= torque (N.m)
 ``landing_velocity``          swing heel and toe move down at touchdown, by >= landing_speed (m/s)
 ``impact_impulse``            heel and toe impulses of the landing foot >= 0 (N.s)
+``landing_order``             the right heel alone, and the toe alone, would land with a normal
+                              impulse >= landing_impulse (N.s): the flat landing stays consistent
+                              whichever corner touches first (in closed loop they never touch at
+                              exactly the same instant)
+``landing_scuff``             swing heel and toe move horizontally by <= landing_vx at touchdown (m/s)
 ``liftoff_velocity``          rear heel and toe move up after the impact, by >= liftoff_speed (m/s)
 ``periodicity``               1e-8 - largest periodicity / landing-position error (rad/s, m)
 ============================  ==================================================================
@@ -76,6 +81,8 @@ DEFAULT_LIMITS = {
     "clearance": 0.01,           # m: swing corners above clearance * (4 s (1 - s))^2
     "min_normal_force": 0.02,    # fraction of M g: stance normal force at least this
     "landing_speed": 0.01,       # m/s: swing corners move down at touchdown by at least this
+    "landing_vx": 0.05,          # m/s: swing corners' horizontal speed at touchdown at most this
+    "landing_impulse": 0.1,      # N.s: the right heel alone, and the toe alone, would push by this
     "liftoff_speed": 0.01,       # m/s: rear corners move up after the impact by at least this
     "knee_flexion_min": 0.0,     # rad: no hyper-extension (q2 - q1 >= 0, q3 - q4 >= 0)
     "knee_flexion_max": 2.0,     # rad
@@ -421,7 +428,7 @@ class _Problem:
               "knee_hyperextension", "knee_hyperextension", "knee_flexion_max", "knee_flexion_max") \
         + ("joint_speed",) * 6 + ("torque",) * 6
     _END = ("landing_velocity",) * 2 + ("impact_impulse",) * 2 + ("liftoff_velocity",) * 2 \
-        + ("landing_order",) * 2
+        + ("landing_order",) * 2 + ("landing_scuff",) * 4
 
     def terms(self, z, s=None):
         """cost (N^2.m^2.s/m; NaN off the quadrature), eq (8), per-point slacks (n, 22), end slacks
@@ -452,6 +459,7 @@ class _Problem:
         dth = Xdc @ self.fast.B
         zc = r["corner_pos"][:nc, :, 1]
         vz_end = r["corner_vel"][nc - 1, :, 1]
+        vx_end = r["corner_vel"][nc - 1, :, 0]
         prof = L["clearance"] * (4 * sc * (1 - sc)) ** 2
         clear = zc - prof[:, None]
         inner = (sc > 0) & (sc < 1)
@@ -469,7 +477,8 @@ class _Problem:
             flex - L["knee_flexion_min"], L["knee_flexion_max"] - flex,
             (1.0 - (dth / vmax) ** 2) / 2, (1.0 - (Gc / tmax) ** 2) / 2])
         end = np.concatenate([(-vz_end - L["landing_speed"]) / 0.1, cimp / (M * 0.1),
-                              (vrel - L["liftoff_speed"]) / 0.1, single / (M * 0.1)])
+                              (vrel - L["liftoff_speed"]) / 0.1, (single - L["landing_impulse"]) / (M * 0.1),
+                              (L["landing_vx"] - vx_end) / 0.1, (L["landing_vx"] + vx_end) / 0.1])
         # equalities: the right ankle lands at (d, hp); the post-impact rates, relabelled, are the
         # start rates (the start position is periodic by construction of alpha)
         _, _, cR = self.fast.rows(1, "flat", Xe[None], Xde[None])
@@ -487,7 +496,8 @@ class _Problem:
             "torque": float(L["torque"] - np.max(np.abs(Gc))),
             "landing_velocity": float(np.min(-vz_end) - L["landing_speed"]),
             "impact_impulse": float(np.min(cimp)),
-            "landing_order": float(np.min(single)),
+            "landing_order": float(np.min(single) - L["landing_impulse"]),
+            "landing_scuff": float(L["landing_vx"] - np.max(np.abs(vx_end))),
             "liftoff_velocity": float(np.min(vrel) - L["liftoff_speed"]),
             "periodicity": float(PERIODIC_TOL - np.max(np.abs(eq))),
         }
@@ -670,7 +680,8 @@ def _make_gait(prob, z, method, elapsed, n_out, s_fine, history):
 
 _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "knee_hyperextension": "rad",
           "knee_flexion_max": "rad", "joint_speed": "rad/s", "torque": "N.m", "landing_velocity": "m/s",
-          "impact_impulse": "N.s", "liftoff_velocity": "m/s", "landing_order": "N.s", "periodicity": "(rad/s, m)"}
+          "impact_impulse": "N.s", "liftoff_velocity": "m/s", "landing_order": "N.s",
+          "landing_scuff": "m/s", "periodicity": "(rad/s, m)"}
 
 
 def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp", starts=None,
@@ -797,7 +808,7 @@ class GaitController:
         robustness against model error.
     """
 
-    def __init__(self, gait, kp=400.0, kd=40.0, params=None, s_max=1.3, hold=0.0):
+    def __init__(self, gait, kp=900.0, kd=60.0, params=None, s_max=1.3, hold=0.0):
         self.gait, self.kp, self.kd, self.s_max = gait, float(kp), float(kd), float(s_max)
         self.hold = float(hold)
         cparams = dict(gait.params, **(params or {}))
@@ -859,7 +870,7 @@ def _row_start(row):
 _KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
 
 
-def walk(gait, steps, *, fmu=None, step=1e-3, kp=400.0, kd=40.0, params=None, controller_params=None,
+def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, controller_params=None,
          push=None, start=None, progress=None):
     """Walk the gait in closed loop on the FMU with its automatic contact (contact_auto).
 
