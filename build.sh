@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # biped7 build entry point.
-#   ./build.sh demo    venv + install + FMU + the flagship example (pictures in out/)
+#   ./build.sh demo    venv + install + FMU + the flagship examples (push recovery, walking; pictures in out/)
 #   ./build.sh test    venv + install + core library + FMU + the whole test suite
 #   ./build.sh core    build/libbiped7.so: the physics core as a shared library (ctypes)
 #   ./build.sh fmu     dist/Biped7.fmu
@@ -64,6 +64,8 @@ demo() {
     fmu
     echo "== running the flagship example"
     "$PY" examples/flagship_push_recovery.py
+    echo "== running the walking flagship (minimum-torque gaits walked on the FMU, contact_auto)"
+    "$PY" examples/walk.py --quick
 }
 
 case "${1:-}" in

@@ -39,7 +39,7 @@ def gaits_needed():
     for knee in KNEES:
         for v in SPEEDS:
             g = have.get((knee, v))
-            if g is None or "landing_order" not in g.margins:
+            if g is None or g.limits != G.DEFAULT_LIMITS:   # optimised with other limits: redo
                 print(f"optimising {knee} at {v} m/s ...", flush=True)
                 g = G.optimize(knee, v)
             out[knee, v] = g
@@ -64,15 +64,22 @@ def fell(r, g):
 def summary(r, why, g):
     td = getattr(r, "touchdowns", [])
     se = G.step_errors(r, g) if len(td) else np.zeros((0, 3))
+    if fell(r, g):
+        outcome = f"fell after {len(td)} steps"
+    elif why:
+        outcome = f"FMU stopped after {len(td)} steps: {why.split(':')[1].strip()[:60]}"
+    else:
+        outcome = f"walked {len(td)} steps"
     ok = not why and not fell(r, g) and len(td) >= STEPS
-    return dict(steps=len(td), ok=ok, err_last=se[-1, 1] if len(se) else np.nan,
+    return dict(steps=len(td), ok=ok, outcome=outcome, err_last=se[-1, 1] if len(se) else np.nan,
                 err_max=se[:, 1].max() if len(se) else np.nan, why=why, se=se)
 
 
 def recovery_steps(se, t_event, base):
-    """Steps after t_event until the step-to-step position error is back below 2 x base for good."""
+    """Steps after t_event until the step-to-step position error is back below max(2 x base, 1e-4 rad)
+    for good."""
     after = se[se[:, 0] > t_event]
-    bad = np.where(after[:, 1] > 2 * base)[0]
+    bad = np.where(after[:, 1] > max(2 * base, 1e-4))[0]
     return 0 if bad.size == 0 else int(bad[-1] + 1)
 
 
@@ -128,16 +135,15 @@ def plot_events(r, name):
 def main():
     OUT.mkdir(exist_ok=True)
     gaits = gaits_needed()
-    rows = ["| case | steps walked | falls | step error after the last step (rad) | worst (rad) | note |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| case | outcome | step error at the last touchdown (rad) | worst (rad) | recovery |",
+            "|---|---|---|---|---|"]
     cases, results = {}, {}
     for (knee, v), g in gaits.items():
         name = f"{knee}_{v:.1f}"
         r, why, el = try_walk(g)
         s = summary(r, why, g)
         cases[name], results[name] = s, r
-        rows.append(f"| {knee} {v} m/s, nominal | {s['steps']} | {'no' if s['ok'] else 'YES'} | "
-                    f"{s['err_last']:.1e} | {s['err_max']:.1e} | {why[:80]} |")
+        rows.append(f"| {knee} {v} m/s, nominal | {s['outcome']} | {s['err_last']:.1e} | {s['err_max']:.1e} | |")
         print(rows[-1], f"[{el:.1f} s]", flush=True)
         base = s["err_last"] if np.isfinite(s["err_last"]) else 1e-3
         tp = 5.5 * g.period          # mid-step of step 6
@@ -146,10 +152,12 @@ def main():
                                 ("trunk mass -10 % in the FMU", {"params": {"m3": 0.9 * g.params["m3"]}}, 0.0)):
             r2, why2, el = try_walk(g, **kw)
             s2 = summary(r2, why2, g)
-            rec = recovery_steps(s2["se"], t_ev, base) if len(s2["se"]) else np.nan
-            rows.append(f"| {knee} {v} m/s, {label} | {s2['steps']} | {'no' if s2['ok'] else 'YES'} | "
-                        f"{s2['err_last']:.1e} | {s2['err_max']:.1e} | steps to recover: {rec} "
-                        f"{why2[:60]} |")
+            if "push" in label and len(s2["se"]):
+                rec = f"{recovery_steps(s2['se'], t_ev, base)} steps to max(2x nominal, 1e-4 rad)"
+            else:
+                rec = "model error: the step error settles at the value shown"
+            rows.append(f"| {knee} {v} m/s, {label} | {s2['outcome']} | {s2['err_last']:.1e} | "
+                        f"{s2['err_max']:.1e} | {rec} |")
             print(rows[-1], f"[{el:.1f} s]", flush=True)
             cases[f"{name} {label.split(' ')[0]} {label.split(' ')[2]}"] = s2
     tab = "\n".join(rows)

@@ -781,6 +781,9 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
 
 # ---- walking on the FMU -----------------------------------------------------------------------
 
+_KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
+
+
 class GaitController:
     """Feedforward plus computed-torque feedback along a gait, for ``simulate(torques=...)``.
 
@@ -850,14 +853,32 @@ class GaitController:
             X[_P] += h2 * Xd[_P]
             Xd[_P] += h2 * (ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P]))
         a = ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P])
-        X[0], Xd[0] = 0.0, 0.0
+        kinds = (ml, mr) if self.stance == "left" else (mr, ml)       # (stance, swing) modes
         Xdd = np.zeros(9)
         Xdd[_P] = a
-        A, drift, _ = self.fast.rows(0, "flat", X[None], Xd[None])
-        Xdd[7] = -A[0, 0] @ Xdd - drift[0, 0]
-        Xdd[8] = -A[0, 1] @ Xdd - drift[0, 1]
-        G, _ = self.fast.inverse_dynamics(X[None], Xd[None], Xdd[None], A)
-        G = G[0]
+        if kinds == (1, 0):
+            # flat stance (the designed mode): 6 DOF, 6 torques, the square solve
+            X[0], Xd[0] = 0.0, 0.0
+            A, drift, _ = self.fast.rows(0, "flat", X[None], Xd[None])
+            Xdd[7] = -A[0, 0] @ Xdd - drift[0, 0]
+            Xdd[8] = -A[0, 1] @ Xdd - drift[0, 1]
+            G = self.fast.inverse_dynamics(X[None], Xd[None], Xdd[None], A)[0][0]
+        else:
+            # any other contact (a landing foot still on its heel or toe, both feet down): the same
+            # accelerations plus the stance foot driven flat, torques by the core's least-squares
+            # inverse dynamics in the actual modes (hip accelerations from the stance contact rows)
+            Xdd[0] = -self.kp * X[0] - self.kd * Xd[0]
+            kind = _KINDS[kinds[0]] if kinds[0] else "flat"
+            A, drift, _ = self.core.contact_rows("left", kind, X, Xd)
+            Xdd[7] = -A[0, :7] @ Xdd[:7] - drift[0]
+            Xdd[8] = -A[1, :7] @ Xdd[:7] - drift[1]
+            try:
+                G = self.core.inverse_dynamics(X, Xd, Xdd, _KINDS[kinds[0]], _KINDS[kinds[1]])[0]
+            except _core.CoreError:
+                G = self.core.inverse_dynamics(X, Xd, Xdd, "none", "none")[0]
+            if kinds[0] in (2, 3):
+                G = G.copy()
+                G[0] = 0.0        # a landing foot on its heel or toe rolls flat passively
         return G[::-1].copy() if self.stance == "right" else G
 
 
@@ -865,9 +886,6 @@ def _row_start(row):
     start = {n: float(row[n]) for n in _core.X_NAMES}
     start.update({"d" + n: float(row["d" + n]) for n in _core.X_NAMES})
     return start
-
-
-_KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
 
 
 def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, controller_params=None,
@@ -912,9 +930,26 @@ def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, co
     stop = steps * gait.period + 0.5 * gait.period
     kw = dict(knee=gait.knee, params=fparams, step=step, fmu=fmu, torques=ctrl, contact_auto=True,
               progress=progress)
+    try:
+        res = _walk_runs(simulate, SimulationError, ctrl, stop, st, push, step, kw)
+    except SimulationError as e:
+        # the rows until the failure keep the step changes seen so far
+        if e.result is not None:
+            try:
+                e.result.touchdowns = list(ctrl.touchdowns)
+            except AttributeError:
+                pass
+        raise
+    try:
+        res.touchdowns = list(ctrl.touchdowns)
+    except AttributeError:
+        pass
+    return res
+
+
+def _walk_runs(simulate, SimulationError, ctrl, stop, st, push, step, kw):
     if push is None:
         res = simulate(stop, contact_left="flat", contact_right="none", start=st, **kw)
-        parts = [res]
     else:
         tp, dx = push
         n1 = int(round(tp / step))
@@ -931,12 +966,7 @@ def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, co
             if e.result is not None:
                 e.result = _join(r1, e.result, float(last["time"]))
             raise
-        parts = [r1, r2]
         res = _join(r1, r2, float(last["time"]))
-    try:
-        res.touchdowns = list(ctrl.touchdowns)
-    except AttributeError:
-        pass
     return res
 
 
