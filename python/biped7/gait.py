@@ -856,15 +856,17 @@ class GaitController:
         kinds = (ml, mr) if self.stance == "left" else (mr, ml)       # (stance, swing) modes
         Xdd = np.zeros(9)
         Xdd[_P] = a
-        if kinds == (1, 0):
-            # flat stance (the designed mode): 6 DOF, 6 torques, the square solve
+        landing = t - self.t_step < 0.2 * self.T
+        if kinds == (1, 0) or (kinds[1] == 0 and not landing):
+            # flat stance (the designed mode; also a stance foot that has rolled onto its heel or toe
+            # mid-step, which the flat-foot torques put back down): 6 DOF, 6 torques, square solve
             X[0], Xd[0] = 0.0, 0.0
             A, drift, _ = self.fast.rows(0, "flat", X[None], Xd[None])
             Xdd[7] = -A[0, 0] @ Xdd - drift[0, 0]
             Xdd[8] = -A[0, 1] @ Xdd - drift[0, 1]
             G = self.fast.inverse_dynamics(X[None], Xd[None], Xdd[None], A)[0][0]
         else:
-            # any other contact (a landing foot still on its heel or toe, both feet down): the same
+            # a landing foot still on its heel or toe, or both feet down: the same
             # accelerations plus the stance foot driven flat, torques by the core's least-squares
             # inverse dynamics in the actual modes (hip accelerations from the stance contact rows)
             Xdd[0] = -self.kp * X[0] - self.kd * Xd[0]
@@ -876,9 +878,9 @@ class GaitController:
                 G = self.core.inverse_dynamics(X, Xd, Xdd, _KINDS[kinds[0]], _KINDS[kinds[1]])[0]
             except _core.CoreError:
                 G = self.core.inverse_dynamics(X, Xd, Xdd, "none", "none")[0]
-            if kinds[0] in (2, 3):
+            if kinds[0] in (2, 3) and landing:
                 G = G.copy()
-                G[0] = 0.0        # a landing foot on its heel or toe rolls flat passively
+                G[0] = 0.0        # a foot landing on its heel or toe rolls flat passively
         return G[::-1].copy() if self.stance == "right" else G
 
 
