@@ -770,11 +770,14 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
     gait = _make_gait(prob, best[1], method, _time.perf_counter() - t0, n_out, s_fine, history)
     if strict and not gait.feasible:
         sm = gait.scaled_margins      # slacks in the optimiser's scales: comparable across kinds
+        p = prob.params
+        fr = speed ** 2 / (p["g"] * (p["l1"] + p["l2"] + p["hp"]))
         name = min(sm, key=sm.get)
         bad = ", ".join(f"{k} {v:.3g} {_UNITS[k]}" for k, v in gait.margins.items() if v < 0)
         raise GaitInfeasible(
             f"no {knee} gait at {speed} m/s meets the constraints: '{name}' is violated (smallest "
-            f"slack {gait.margins[name]:.3g} {_UNITS[name]}); violated at the best point found: {bad}",
+            f"slack {gait.margins[name]:.3g} {_UNITS[name]}); violated at the best point found: {bad} "
+            f"(Froude number v^2/(g L) = {fr:.2f}; walking on a stiff leg needs it below 1)",
             name, gait.margins)
     return gait
 
