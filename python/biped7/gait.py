@@ -686,7 +686,7 @@ _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "k
 
 def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp", starts=None,
              n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=150, maxfev=20000,
-             safety=1e-4, strict=True, progress=False):
+             safety=1e-4, strict=True, progress=False, agree=1e-4):
     """A minimum-torque periodic gait of the knee design at the walking speed.
 
     Parameters
@@ -714,6 +714,9 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
         violated are added to the grid and the solve repeated, up to ``refine`` times.
     safety : float
         Scaled slack the solver keeps on every inequality (so the fine-grid check is met).
+    agree : float
+        The starts stop early once two feasible ones agree on the least cost to this relative
+        tolerance (0: run every start).
     strict : bool
         Raise :class:`GaitInfeasible` when the best gait violates a constraint (default); else return
         it with ``feasible`` False.
@@ -763,6 +766,9 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
         key = (not ok, cost if ok else -min(v for v in margins.values()))
         if best is None or key < best[0]:
             best = (key, z.copy(), prob.sc.copy())
+        costs = sorted(h["cost"] for h in history if h.get("feasible"))
+        if len(costs) >= 2 and costs[1] - costs[0] <= agree * costs[0]:
+            break         # two starts found the same best gait: the others would repeat it
     if best is None:
         raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
                              f"{history[-1].get('error')}", "core", {})
