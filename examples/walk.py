@@ -86,9 +86,13 @@ def recovery_steps(se, t_event, base):
 def plot_limit_cycle(r, g, name):
     fig, axs = plt.subplots(2, 3, figsize=(12, 7))
     t = r["time"]
+    d = g.result()        # the designed step on the left foot; on the right foot joint i is joint 7 - i
     for i, ax in enumerate(axs.ravel()):
         ax.plot(r[f"th{i + 1}"], r[f"dth{i + 1}"], lw=0.6, color="tab:blue", alpha=0.7, label="FMU, 20 steps")
-        ax.plot(g.Xd[:0, 0], g.Xd[:0, 0])
+        for j in (i + 1, 6 - i):
+            ax.plot(d[f"th{j}"], d[f"dth{j}"], "k--", lw=0.8, label="design" if j == i + 1 else None)
+        if i == 0:
+            ax.legend(fontsize=7)
         ax.set_title(f"{JOINTS[i]} (th{i + 1})", fontsize=10)
         ax.set_xlabel("angle (rad)")
         ax.set_ylabel("rate (rad/s)")
