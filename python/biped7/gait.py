@@ -232,7 +232,6 @@ def consistent_impact(core, X, Xd_minus, landing="right"):
     X = np.asarray(X, dtype=float)
     p = core.params
     land = _core._foot(landing)
-    rear = 1 - land
     sets = [("none", "flat") if land == 1 else ("flat", "none"), ("flat", "flat")]
     tried = []
     for left, right in sets:
