@@ -17,7 +17,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
 #include <string.h>
 
 #define RANK_TOL 1e-10      /* sigma_k <= RANK_TOL sigma_max: a dependent direction */
@@ -44,18 +43,22 @@ static b7_status check_kinds(b7_contact left, b7_contact right, char *reason, si
 
 static const char *const x_names[B7_NX] = {"q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH"};
 
+/* 0 * v is +-0 for every finite v and NaN for NaN or Inf: two independent sums of those (short
+ * dependency chains, no branch per element) are 0 iff every v is finite. */
+static inline int all_finite(const double *v, int n)
+{
+    double a = 0, b = 0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) { a += 0 * v[i]; b += 0 * v[i + 1]; }
+    if (i < n) a += 0 * v[i];
+    return a + b == 0;
+}
+
 static b7_status check_finite(const double *v, int n, const char *prefix, const char *const *names,
                               char *reason, size_t rn)
 {
     int i;
-    uint64_t bad = 0;
-    /* fast path, integer and branch-free: a double is NaN or Inf iff its exponent bits are all ones */
-    for (i = 0; i < n; i++) {
-        uint64_t u;
-        memcpy(&u, &v[i], sizeof u);
-        bad |= ~u & 0x7ff0000000000000ull ? 0 : 1;
-    }
-    if (!bad) return B7_OK;
+    if (all_finite(v, n)) return B7_OK;
     for (i = 0; i < n; i++) {
         if (!isfinite(v[i])) {
             if (names) b7_reason(reason, rn, "%s%s = %s: not a finite number", prefix, names[i], shortest_num(v[i]).s);
@@ -106,6 +109,7 @@ b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX
 static void stack_rows(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                        b7_contact left, b7_contact right, b7_stack *S)
 {
+    if (left == B7_NONE && right == B7_NONE) { S->n = S->nrow[0] = S->nrow[1] = 0; return; }
     S->nrow[0] = b7_contact_rows_trig(m, t, X, Xd, B7_LEFT, left, S->A[0], S->adot, S->c);
     S->nrow[1] = b7_contact_rows_trig(m, t, X, Xd, B7_RIGHT, right, S->A[S->nrow[0]],
                                       S->adot + S->nrow[0], S->c + S->nrow[0]);
@@ -288,7 +292,7 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
 {
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS], lam[B7_MAXROWS];
-    int i, j;
+    int i;
     b7_status st = check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
     if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
@@ -298,8 +302,7 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     for (i = 0; i < e.S.n; i++) c[i] = -e.S.adot[i];
     if (kkt_solve(e.L, &e.S, r, c, out->Xdd, lam, &out->rank) != B7_OK)
         return singular(reason, n, "constrained dynamics singular (dependent contact rows with incompatible accelerations)", left, right, X);
-    for (i = 0; i < B7_NX; i++)
-        if (!isfinite(out->Xdd[i])) return singular(reason, n, "non-finite accelerations", left, right, X);
+    if (!all_finite(out->Xdd, B7_NX)) return singular(reason, n, "non-finite accelerations", left, right, X);
     unstack(&e.S, lam, out->F);
     out->nrows = e.S.n;
     out->redundant = out->rank < e.S.n;

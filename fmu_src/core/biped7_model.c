@@ -249,7 +249,12 @@ void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
     const double ca5 = CD(sg2, cg2, s[3], c[3]), sa5 = SD(sg2, cg2, s[3], c[3]);
 
     if (D) {
-        memset(D, 0, 81 * sizeof D[0]);
+        /* the zeros of D, where the legs and the trunk do not couple (the rest is written below) */
+#define DZ(i, j) (D[9 * (i) + (j)] = D[9 * (j) + (i)] = 0)
+        DZ(0, 3); DZ(0, 4); DZ(0, 5); DZ(0, 6); DZ(1, 3); DZ(1, 4); DZ(1, 5); DZ(1, 6);
+        DZ(2, 3); DZ(2, 4); DZ(2, 5); DZ(2, 6); DZ(3, 6); DZ(4, 6); DZ(5, 6);
+        DZ(7, 8);   /* D89 = 0: written here so that no entry is left unset */
+#undef DZ
 #define DS(i, j, v) do { const double v_ = (v); D[9 * ((i) - 1) + (j) - 1] = v_; D[9 * ((j) - 1) + (i) - 1] = v_; } while (0)
         DS(1, 1, m->J0);
         /* seed: D12 (CK) reads right only with a double negative: m0 l1 (sx sin th1 + sz cos th1) */

@@ -66,7 +66,9 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 
 typedef struct { fmi2CallbackFunctions cb; logbook log; fmi2Component c; } inst_t;
 
-static void *alloc_(size_t n, size_t s) { return calloc(n, s); }
+/* every allocation of the FMU goes through these callbacks: counted (atomically: threads share them) */
+static long n_alloc;
+static void *alloc_(size_t n, size_t s) { __sync_fetch_and_add(&n_alloc, 1); return calloc(n, s); }
 
 static int make(inst_t *I, const char *name)
 {
@@ -647,7 +649,7 @@ static void long_run(double sim_seconds)
     static const char *const DTH[6] = {"dth1", "dth2", "dth3", "dth4", "dth5", "dth6"};
     inst_t I;
     double th0[6], x[18], wall;
-    long k, n = (long)(sim_seconds * 1000 + 0.5), rss_a = 0, rss_b;
+    long k, n = (long)(sim_seconds * 1000 + 0.5), rss_a = 0, rss_m = 0, rss_b, alloc_a = 0;
     int j;
     make(&I, "long");
     CHECK(start(&I, 2, 1, 1) == fmi2OK, "start");
@@ -667,17 +669,21 @@ static void long_run(double sim_seconds)
         }
         fmi2SetReal(I.c, vr, 6, g);
         if (fmi2DoStep(I.c, k * 1e-3, 1e-3, fmi2True) > fmi2Warning) break;
-        if (k == n / 10) rss_a = rss_kb();
+        if (k == n / 10) { rss_a = rss_kb(); alloc_a = n_alloc; }
+        if (k == n / 2) rss_m = rss_kb();
     }
     wall = now() - wall;
     rss_b = rss_kb();
     CHECK(k == n, "long run stopped at step %ld: %s", k, I.log.last);
     for (j = 0; j < 18; j++) { x[j] = get_r(&I, XN[j]); CHECK(isfinite(x[j]), "%s not finite", XN[j]); }
-    CHECK(rss_b - rss_a <= 64, "RSS grew by %ld kB between 10%% and the end", rss_b - rss_a);
+    /* flat: no allocation in the loop, and no growth in the second half (pages of code used for the first
+     * time late, e.g. libm for an angle beyond pi/4, are a one-off, not a trend) */
+    CHECK(n_alloc == alloc_a, "%ld allocations during the run", n_alloc - alloc_a);
+    CHECK(rss_b - rss_m <= 64 && rss_b - rss_a <= 512, "RSS %ld kB at 10%%, %ld kB at 50%%, %ld kB at the end", rss_a, rss_m, rss_b);
     CHECK(fabs(x[8] - 0.856) < 0.2 && get_r(&I, "constraint_error") < 1e-9, "the robot did not stay standing: zH = %g", x[8]);
-    printf("long: %.0f s simulated at 1 kHz in %.2f s wall (%.2f us per step incl. I/O), RSS %ld kB -> %ld kB, "
-           "zH = %.6f, constraint_error %.2g\n",
-           sim_seconds, wall, 1e6 * wall / (double)n, rss_a, rss_b, x[8], get_r(&I, "constraint_error"));
+    printf("long: %.0f s simulated at 1 kHz in %.2f s wall (%.2f us per step incl. I/O), RSS %ld kB (10%%) -> %ld kB "
+           "(50%%) -> %ld kB, %ld allocations in the loop, zH = %.6f, constraint_error %.2g\n",
+           sim_seconds, wall, 1e6 * wall / (double)n, rss_a, rss_m, rss_b, n_alloc - alloc_a, x[8], get_r(&I, "constraint_error"));
     drop(&I);
 }
 
