@@ -71,7 +71,9 @@ static b7_status check_finite(const double *v, int n, const char *prefix, const 
 
 static b7_status check_state(const double X[B7_NX], const double *Xd, char *reason, size_t n)
 {
-    b7_status st = check_finite(X, B7_NX, "", x_names, reason, n);
+    b7_status st;
+    if (all_finite(X, B7_NX) && (!Xd || all_finite(Xd, B7_NX))) return B7_OK;   /* the common case, inline */
+    st = check_finite(X, B7_NX, "", x_names, reason, n);
     if (st == B7_OK && Xd) st = check_finite(Xd, B7_NX, "d", x_names, reason, n);
     return st;
 }
@@ -293,7 +295,23 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS], lam[B7_MAXROWS];
     int i;
-    b7_status st = check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
+    b7_status st = all_finite(Gamma, B7_NU) ? B7_OK : check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
+    if (st == B7_OK && left == B7_NONE && right == B7_NONE) {
+        /* flight, the hot case: D X'' = B Gamma - H - Q by LDL^T (no constraint rows, no Cholesky) */
+        double H[B7_NX], Q[B7_NX], L[81];
+        st = b7_check_input(left, right, X, Xd, reason, n);
+        if (st != B7_OK) return st;
+        b7_trig_eval(m, X, &e.t);
+        b7_terms_from_trig(m, &e.t, Xd, e.D, H, Q);
+        if (!b7_ldl9(e.D, L)) return singular(reason, n, "inertia matrix D not positive definite", left, right, X);
+        b7_apply_input(m, Gamma, out->Xdd);
+        for (i = 0; i < B7_NX; i++) out->Xdd[i] -= H[i] + Q[i];
+        b7_ldl9_solve(L, out->Xdd);
+        if (!all_finite(out->Xdd, B7_NX)) return singular(reason, n, "non-finite accelerations", left, right, X);
+        memset(out->F, 0, sizeof out->F);
+        out->nrows = out->rank = out->redundant = 0;
+        return B7_OK;
+    }
     if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
     /* r = B Gamma - H - Q;  c = -A_c' X' */

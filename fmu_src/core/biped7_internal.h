@@ -47,6 +47,11 @@ static inline void b7_reason(char *buf, size_t n, const char *fmt, ...)
 int b7_chol9(const double D[81], double L[81]);
 void b7_chol9_solve_L(const double L[81], double x[9]);   /* x <- L^{-1} x */
 void b7_chol9_solve_Lt(const double L[81], double x[9]);  /* x <- L^{-T} x */
+/* LDL^T of the same arrowhead D (unit L in the pattern, 1/d_i on its diagonal), and the solve of
+ * D x = r with it (x <- D^{-1} x): no square roots, for the forward dynamics without contacts.
+ * Returns 0 if D is not positive definite. */
+int b7_ldl9(const double D[81], double L[81]);
+void b7_ldl9_solve(const double L[81], double x[9]);
 /* One-sided Jacobi SVD of the rows x cols matrix W (column-major: column k at W + rows*k, cols <= 12):
  * on return column k of W is u_k sigma_k, sigma[k] its norm, V (cols x cols, column-major) the right
  * singular vectors. */

@@ -13,7 +13,10 @@
 #define INV(i) ((i) < 8 ? 9 * (i) + 8 : 7)   /* (i, 8) for i < 8, and (0, 7) for i = 8: above the diagonal */
 
 /* One leaf block of n = 1 or 3 rows at o, and the two base rows' entries in its columns. */
-static int chol_leaf(const double D[81], double L[81], int o, int n)
+#if defined(__GNUC__)
+__attribute__((always_inline))   /* specialised at each call for its block size */
+#endif
+static inline int chol_leaf(const double D[81], double L[81], int o, int n)
 {
     int r;
     const double l00 = D[10 * o] > 0 ? sqrt(D[10 * o]) : 0, i00 = 1 / l00;
@@ -115,6 +118,99 @@ void b7_chol9_solve_Lt(const double L[81], double x[9])
     back3(L, x, 0);
     back3(L, x, 3);
     x[6] = (x[6] - L[69] * x[7] - L[78] * x[8]) * L[INV(6)];
+}
+
+/* ---- LDL^T of the same arrowhead: no square roots, for the solve without contacts ---- */
+/* D = L diag(d) L^T, L unit lower with the pattern of D: its entries below the diagonal in place,
+ * 1/d_i on the diagonal. w_rk = L_rk d_k are the unscaled entries. A shorter dependency chain than
+ * the Cholesky factor (five divisions, no square root), which flight, the hot case, solves with. */
+int b7_ldl9(const double D[81], double L[81])
+{
+    double s77 = D[70], s78 = D[79], s88 = D[80];
+    int b;
+    for (b = 0; b < 2; b++) {
+        const int o = 3 * b;
+        const double d10 = D[9 * (o + 1) + o], d20 = D[9 * (o + 2) + o], d21 = D[9 * (o + 2) + o + 1];
+        const double d0 = D[10 * o];
+        double i0, i1, i2, l10, l20, l21, t21, d1, d2;
+        int r;
+        if (!(d0 > 0)) return 0;
+        i0 = 1 / d0;
+        l10 = d10 * i0;
+        l20 = d20 * i0;
+        d1 = D[10 * (o + 1)] - l10 * d10;
+        if (!(d1 > 0)) return 0;
+        i1 = 1 / d1;
+        t21 = d21 - l20 * d10;
+        l21 = t21 * i1;
+        d2 = D[10 * (o + 2)] - l20 * d20 - l21 * t21;
+        if (!(d2 > 0)) return 0;
+        i2 = 1 / d2;
+        L[10 * o] = i0; L[10 * (o + 1)] = i1; L[10 * (o + 2)] = i2;
+        L[9 * (o + 1) + o] = l10; L[9 * (o + 2) + o] = l20; L[9 * (o + 2) + o + 1] = l21;
+        for (r = 7; r < 9; r++) {
+            const double w0 = D[9 * r + o];
+            const double w1 = D[9 * r + o + 1] - w0 * l10;
+            const double w2 = D[9 * r + o + 2] - w0 * l20 - w1 * l21;
+            L[9 * r + o] = w0 * i0; L[9 * r + o + 1] = w1 * i1; L[9 * r + o + 2] = w2 * i2;
+        }
+        /* the leaf's part of the Schur complement: sum_k L_rk w_sk */
+        s77 -= L[63 + o] * D[63 + o] + L[64 + o] * (D[64 + o] - D[63 + o] * l10)
+             + L[65 + o] * (D[65 + o] - D[63 + o] * l20 - (D[64 + o] - D[63 + o] * l10) * l21);
+        s78 -= L[72 + o] * D[63 + o] + L[73 + o] * (D[64 + o] - D[63 + o] * l10)
+             + L[74 + o] * (D[65 + o] - D[63 + o] * l20 - (D[64 + o] - D[63 + o] * l10) * l21);
+        s88 -= L[72 + o] * D[72 + o] + L[73 + o] * (D[73 + o] - D[72 + o] * l10)
+             + L[74 + o] * (D[74 + o] - D[72 + o] * l20 - (D[73 + o] - D[72 + o] * l10) * l21);
+    }
+    {
+        const double d6 = D[60];
+        double i6;
+        if (!(d6 > 0)) return 0;
+        i6 = 1 / d6;
+        L[60] = i6;
+        L[69] = D[69] * i6;
+        L[78] = D[78] * i6;
+        s77 -= L[69] * D[69];
+        s78 -= L[78] * D[69];
+        s88 -= L[78] * D[78];
+    }
+    if (!(s77 > 0)) return 0;
+    L[70] = 1 / s77;
+    L[79] = s78 * L[70];
+    s88 -= L[79] * s78;
+    if (!(s88 > 0)) return 0;
+    L[80] = 1 / s88;
+    return 1;
+}
+
+void b7_ldl9_solve(const double L[81], double x[9])
+{
+    int b;
+    double y7 = x[7], y8 = x[8];
+    /* forward, unit L */
+    for (b = 0; b < 2; b++) {
+        const int o = 3 * b;
+        const double y0 = x[o];
+        const double y1 = x[o + 1] - L[9 * (o + 1) + o] * y0;
+        const double y2 = x[o + 2] - L[9 * (o + 2) + o] * y0 - L[9 * (o + 2) + o + 1] * y1;
+        x[o + 1] = y1; x[o + 2] = y2;
+        y7 -= L[63 + o] * y0 + L[64 + o] * y1 + L[65 + o] * y2;
+        y8 -= L[72 + o] * y0 + L[73 + o] * y1 + L[74 + o] * y2;
+    }
+    y7 -= L[69] * x[6];
+    y8 -= L[78] * x[6] + L[79] * y7;
+    /* diag(d)^-1, then backward, unit L^T */
+    x[8] = y8 * L[80];
+    x[7] = y7 * L[70] - L[79] * x[8];
+    x[6] = x[6] * L[60] - L[69] * x[7] - L[78] * x[8];
+    for (b = 0; b < 2; b++) {
+        const int o = 3 * b;
+        const double z2 = x[o + 2] * L[10 * (o + 2)] - L[65 + o] * x[7] - L[74 + o] * x[8];
+        const double z1 = x[o + 1] * L[10 * (o + 1)] - L[64 + o] * x[7] - L[73 + o] * x[8] - L[9 * (o + 2) + o + 1] * z2;
+        const double z0 = x[o] * L[10 * o] - L[63 + o] * x[7] - L[72 + o] * x[8] - L[9 * (o + 1) + o] * z1
+                        - L[9 * (o + 2) + o] * z2;
+        x[o] = z0; x[o + 1] = z1; x[o + 2] = z2;
+    }
 }
 
 void b7_svd_jacobi(int rows, int cols, double *W, double *sigma, double *V)
