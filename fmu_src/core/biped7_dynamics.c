@@ -154,31 +154,34 @@ static b7_status kkt_solve(const double L[81], const b7_stack *S, const double r
         b7_chol9_solve_L(L, Y[k]);
     }
     {
-        /* (1) S = Y^T Y = G G^T, S lam = c - Y^T z */
-        double G[B7_MAXROWS][B7_MAXROWS], b[B7_MAXROWS];
+        /* (1) S = Y^T Y = G diag(d) G^T (G unit lower, LDL^T: one division per pivot and no square
+         * root in the chain), S lam = c - Y^T z. d_k is the squared norm of column k off the span of
+         * the previous ones, the pivot the GRAM_TOL test is about. */
+        double G[B7_MAXROWS][B7_MAXROWS], W[B7_MAXROWS][B7_MAXROWS], dinv[B7_MAXROWS], b[B7_MAXROWS];
         int gram_ok = 1;
         for (k = 0; k < n && gram_ok; k++) {
             double d = dot9(Y[k], Y[k]);
             const double skk = d;
             for (j = 0; j < k; j++) {
-                double sum = dot9(Y[k], Y[j]);
-                for (i = 0; i < j; i++) sum -= G[k][i] * G[j][i];
-                G[k][j] = sum / G[j][j];
-                d -= G[k][j] * G[k][j];
+                double w = dot9(Y[k], Y[j]);
+                for (i = 0; i < j; i++) w -= W[k][i] * G[j][i];
+                W[k][j] = w;
+                G[k][j] = w * dinv[j];
+                d -= w * G[k][j];
             }
             if (!(d > GRAM_TOL * skk)) gram_ok = 0;
-            else G[k][k] = sqrt(d);
+            else dinv[k] = 1 / d;
         }
         if (gram_ok) {
             for (k = 0; k < n; k++) {
                 double sum = c[k] - dot9(Y[k], z);
                 for (j = 0; j < k; j++) sum -= G[k][j] * b[j];
-                b[k] = sum / G[k][k];
+                b[k] = sum;
             }
             for (k = n - 1; k >= 0; k--) {
-                double sum = b[k];
+                double sum = b[k] * dinv[k];
                 for (j = k + 1; j < n; j++) sum -= G[j][k] * lam[j];
-                lam[k] = sum / G[k][k];
+                lam[k] = sum;
             }
             goto solved;
         }
