@@ -485,8 +485,10 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
         double phi[B7_MAXROWS], floor[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], Xr[B7_NX];
         int i, done = 1;
         hip_at_origin(X, Xr);
-        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
-        if (st != B7_OK) return st;
+        /* the residual first (trigonometry and rows only): after an integration step it is nearly
+         * always within the tolerance already, and D is factored only when a step is needed */
+        b7_trig_eval(m, Xr, &e.t);
+        stack_rows(m, &e.t, Xr, NULL, ct->kind[0], ct->kind[1], &e.S);
         contact_residual(m, &e.S, X, ct, phi, floor);
         /* |phi_k| <= tol, or at the round-off floor of the coordinates involved (far from the origin) */
         for (k = 0; k < e.S.n; k++) {
@@ -494,6 +496,8 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
             phi[k] = -phi[k];
         }
         if (done) return B7_OK;
+        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
+        if (st != B7_OK) return st;
         /* Gauss-Newton step of least D-norm: D dx - A^T lam = 0, A dx = -phi */
         if (kkt_solve(e.L, &e.S, r, phi, dx, lam, &rank) != B7_OK) break;
         for (i = 0; i < B7_NX; i++) X[i] += dx[i];
