@@ -60,6 +60,8 @@ int main(int argc, char **argv)
     double qacc_min[9], work[9];
     double t_b7_flight = 1e30, t_mj_flight = 1e30, t_mj_pipe = 1e30, t_mj_min = 1e30;
     double t_b7_flat = 1e30, t_mj_flat = 1e30, t_b7_flat2 = 1e30, t_mj_flat2 = 1e30;
+    double t_rk_flight = 1e30, t_rk_flat2 = 1e30;
+    b7_model rk;   /* the RK robot at the same state: MuJoCo has no rolling knee, so only the core's time */
     int foot, i, rep;
     const int flight_flags = mjDSBL_CONTACT | mjDSBL_EQUALITY | mjDSBL_CONSTRAINT;
     const int flat_flags = mjDSBL_CONTACT;
@@ -72,6 +74,10 @@ int main(int argc, char **argv)
     b7_params_default(&p);
     if (b7_model_init(&bm, B7_CK, &p, err, sizeof err) != B7_OK) {
         fprintf(stderr, "b7_model_init: %s\n", err);
+        return 1;
+    }
+    if (b7_model_init(&rk, B7_RK, &p, err, sizeof err) != B7_OK) {
+        fprintf(stderr, "b7_model_init (RK): %s\n", err);
         return 1;
     }
     m = mj_loadXML(argv[1], NULL, err, sizeof err);
@@ -220,6 +226,22 @@ int main(int argc, char **argv)
         }
         t_b7_flat2 = fmin(t_b7_flat2, bench_now() - t0);
 
+        t0 = bench_now();
+        for (k = 0; k < n; k++) {
+            X[7] = x0 + 1e-9 * (double)(k & 1023);
+            b7_forward_dynamics(&rk, X, s.Xd, s.G, B7_NONE, B7_NONE, &r, NULL, 0);
+            g_sink += r.Xdd[0];
+        }
+        t_rk_flight = fmin(t_rk_flight, bench_now() - t0);
+
+        t0 = bench_now();
+        for (k = 0; k < n; k++) {
+            X[7] = x0 + 1e-9 * (double)(k & 1023);
+            b7_forward_dynamics(&rk, X, s.Xd_flat2, s.G, B7_FLAT, B7_FLAT, &r, NULL, 0);
+            g_sink += r.Xdd[0];
+        }
+        t_rk_flat2 = fmin(t_rk_flat2, bench_now() - t0);
+
         d->eq_active[1] = 1;
         set_state(m, d, &s, s.Xd_flat2);
         t0 = bench_now();
@@ -239,6 +261,8 @@ int main(int argc, char **argv)
     printf("mj_forward_flat %.1f\n", 1e9 * t_mj_flat / n);
     printf("b7_fd_flat2 %.1f\n", 1e9 * t_b7_flat2 / n);
     printf("mj_forward_flat2 %.1f\n", 1e9 * t_mj_flat2 / n);
+    printf("b7_rk_fd_flight %.1f\n", 1e9 * t_rk_flight / n);
+    printf("b7_rk_fd_flat2 %.1f\n", 1e9 * t_rk_flat2 / n);
     if (g_sink == 12345.678) puts("");
     mj_deleteData(d);
     mj_deleteModel(m);

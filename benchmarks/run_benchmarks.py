@@ -250,6 +250,10 @@ def mujoco_peer(n, core, state):
             ("flat foot: fd flat/none (exact KKT) vs mj_forward + weld (soft)", r["b7_fd_flat"],
              r["mj_forward_flat"]),
             ("two flat feet: fd flat/flat (exact KKT) vs mj_forward + 2 welds (soft)", r["b7_fd_flat2"],
+             r["mj_forward_flat2"]),
+            ("RK flight: RK fd none/none vs mj_forward of the CK robot", r["b7_rk_fd_flight"],
+             r["mj_forward_flight"]),
+            ("RK two flat feet: RK fd flat/flat vs mj_forward + 2 welds, CK robot", r["b7_rk_fd_flat2"],
              r["mj_forward_flat2"])]
     notes = [f"MuJoCo {version}; weld: {int(r['flat_nefc'])} constraint rows (3 of them out of the plane), "
              f"{int(r['flat_solver_niter'])} Newton iteration(s)",

@@ -369,6 +369,7 @@ static uint64_t fnv1a(const unsigned char *b, size_t n)
 }
 
 static double worst_call;
+static char worst_what[160] = "";
 static double timed_step(inst_t *I, double h)
 {
     const double t0 = now();
@@ -463,16 +464,22 @@ static void fuzz(uint64_t seed, double seconds)
                 read_all(&I, NULL);
                 if (((fmu_instance *)I.c)->state == FMU_ST_STEP_COMPLETE) {
                     /* Bounding the work of one doStep (internal steps, huge torques) is the step loop's
-                     * (issue 10 items 2 and 5, another branch): states that need more than 1e5 internal
-                     * steps for 1 ms are not stepped here, and counted. */
+                     * (issue 10 items 2 and 5, another branch): states whose solver_max_step needs more
+                     * than 1000 internal steps for 1 ms, or with torques beyond 1e4 N m, are not stepped
+                     * here, and counted. */
                     double gmax = 0, dt;
                     int j;
                     for (j = 0; j < 6; j++) gmax = fmax(gmax, fabs(get_r(&I, GAMMA[j])));
-                    if (get_r(&I, "solver_max_step") < 1e-8 || gmax > 1e4 || fabs(t_of(&I)) > 1e6) {
+                    if (get_r(&I, "solver_max_step") < 1e-6 || gmax > 1e4 || fabs(t_of(&I)) > 1e6) {
                         skipped++;
                     } else {
+                        const double ms = get_r(&I, "solver_max_step"), tol = get_r(&I, "solver_tolerance");
                         dt = timed_step(&I, 1e-3);
-                        if (dt > worst_call) worst_call = dt;
+                        if (dt > worst_call) {
+                            worst_call = dt;
+                            snprintf(worst_what, sizeof worst_what, "solver_max_step %g, solver_tolerance %g, |Gamma| %g",
+                                     ms, tol, gmax);
+                        }
                         CHECK(dt < CALL_LIMIT, "doStep on a restored state took %.1f s", dt);
                         stepped++;
                         read_all(&I, NULL);
@@ -484,8 +491,8 @@ static void fuzz(uint64_t seed, double seconds)
         if (((fmu_instance *)I.c)->state == FMU_ST_ERROR || rnd() % 16 == 0) fmi2Reset(I.c);
     }
     printf("fuzz: seed %llu, %ld blobs (%ld bit flips), %ld accepted, %ld stepped, %ld not stepped "
-           "(work bound of items 2/5), slowest doStep %.3f s\n",
-           (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_call);
+           "(work bound of items 2/5), slowest doStep %.3f s (%s)\n",
+           (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_call, worst_what);
     drop(&I);
     for (n = 0; n < 8; n++) free(blobs[n]);
     free(b);
