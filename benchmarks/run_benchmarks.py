@@ -8,7 +8,10 @@ Three parts (benchmarks/README.md explains each case):
    - MuJoCo (benchmarks/bench_mujoco.c, the wheel's include/ and libmujoco.so): the robot as an MJCF
      string generated here; flight (mj_forward, the smaller fwdPosition..fwdAcceleration pipeline
      and the least chain of MuJoCo functions that gives qacc) and one flat foot (a weld to the
-     world: MuJoCo's soft-constraint solver, not our exact KKT);
+     world: MuJoCo's soft-constraint solver, not our exact KKT), two flat feet (two welds), and the RK
+     core at the same state against the CK robot (MuJoCo has no rolling knee);
+   - one whole FMU step (benchmarks/bench_step.c, the FMU's sources linked in): fmi2DoStep of 1 ms at
+     default accuracy against mj_step at a 1 ms timestep, RK4 and Euler, in flight and in double support;
    - Pinocchio (benchmarks/bench_pinocchio.cpp, header-only against the cmeel headers and
      cmeel-eigen): crba + nonLinearEffects, aba, and the KKT forwardDynamics with a flat foot.
    Ratios are printed only if the peer's model is the robot of the core (mass matrix equal to
@@ -18,7 +21,8 @@ Three parts (benchmarks/README.md explains each case):
    their binding's per-call overhead, which this level includes on purpose.
 
 Run: .venv/bin/python benchmarks/run_benchmarks.py [--n 200000] [--calls 20000] [--opt "-O2"]
-     [--no-pinocchio-cpp]
+     [--no-pinocchio-cpp] [--no-chart]
+Writes benchmarks/speed_ratios.png, a bar chart of the ratios of the run (unless --no-chart).
 Needs the optional dependency group `bench` (python/pyproject.toml): mujoco, cmeel-eigen (and pin,
 from the test group). A missing peer is reported and skipped.
 """
