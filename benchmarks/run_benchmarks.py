@@ -8,7 +8,10 @@ Three parts (benchmarks/README.md explains each case):
    - MuJoCo (benchmarks/bench_mujoco.c, the wheel's include/ and libmujoco.so): the robot as an MJCF
      string generated here; flight (mj_forward, the smaller fwdPosition..fwdAcceleration pipeline
      and the least chain of MuJoCo functions that gives qacc) and one flat foot (a weld to the
-     world: MuJoCo's soft-constraint solver, not our exact KKT);
+     world: MuJoCo's soft-constraint solver, not our exact KKT), two flat feet (two welds), and the RK
+     core at the same state against the CK robot (MuJoCo has no rolling knee);
+   - one whole FMU step (benchmarks/bench_step.c, the FMU's sources linked in): fmi2DoStep of 1 ms at
+     default accuracy against mj_step at a 1 ms timestep, RK4 and Euler, in flight and in double support;
    - Pinocchio (benchmarks/bench_pinocchio.cpp, header-only against the cmeel headers and
      cmeel-eigen): crba + nonLinearEffects, aba, and the KKT forwardDynamics with a flat foot.
    Ratios are printed only if the peer's model is the robot of the core (mass matrix equal to
@@ -18,7 +21,8 @@ Three parts (benchmarks/README.md explains each case):
    their binding's per-call overhead, which this level includes on purpose.
 
 Run: .venv/bin/python benchmarks/run_benchmarks.py [--n 200000] [--calls 20000] [--opt "-O2"]
-     [--no-pinocchio-cpp]
+     [--no-pinocchio-cpp] [--no-chart]
+Writes benchmarks/speed_ratios.png, a bar chart of the ratios of the run (unless --no-chart).
 Needs the optional dependency group `bench` (python/pyproject.toml): mujoco, cmeel-eigen (and pin,
 from the test group). A missing peer is reported and skipped.
 """
@@ -250,6 +254,10 @@ def mujoco_peer(n, core, state):
             ("flat foot: fd flat/none (exact KKT) vs mj_forward + weld (soft)", r["b7_fd_flat"],
              r["mj_forward_flat"]),
             ("two flat feet: fd flat/flat (exact KKT) vs mj_forward + 2 welds (soft)", r["b7_fd_flat2"],
+             r["mj_forward_flat2"]),
+            ("RK flight: RK fd none/none vs mj_forward of the CK robot", r["b7_rk_fd_flight"],
+             r["mj_forward_flight"]),
+            ("RK two flat feet: RK fd flat/flat vs mj_forward + 2 welds, CK robot", r["b7_rk_fd_flat2"],
              r["mj_forward_flat2"])]
     notes = [f"MuJoCo {version}; weld: {int(r['flat_nefc'])} constraint rows (3 of them out of the plane), "
              f"{int(r['flat_solver_niter'])} Newton iteration(s)",
@@ -397,7 +405,8 @@ def chart(table, path):
         ax.text(r * 1.05, yi, f"{r:.3f}", va="center", fontsize=8)
     ax.set_yticks(y, labels, fontsize=8)
     ax.set_xscale("log")
-    ax.axvline(1.0, color="k", lw=0.8)
+    ax.set_xlim(min(ratios) / 1.5, max(ratios) * 2.0)
+    ax.axvline(1.0, color="k", lw=0.8, label="1: as fast as the peer (goal of the FMU step vs mj_step)")
     ax.axvline(1 / 8, color="tab:blue", lw=0.8, ls="--", label="goal 1/8 (forward dynamics vs mj_forward)")
     ax.set_xlabel("time ratio biped7 / peer (log scale; < 1: biped7 faster)")
     ax.legend(loc="lower right", fontsize=8)

@@ -17,7 +17,6 @@
 
 #include <float.h>
 #include <math.h>
-#include <stdint.h>
 #include <string.h>
 
 #define RANK_TOL 1e-10      /* sigma_k <= RANK_TOL sigma_max: a dependent direction */
@@ -44,18 +43,22 @@ static b7_status check_kinds(b7_contact left, b7_contact right, char *reason, si
 
 static const char *const x_names[B7_NX] = {"q0", "q1", "q2", "q3", "q4", "q5", "q6", "xH", "zH"};
 
+/* 0 * v is +-0 for every finite v and NaN for NaN or Inf: two independent sums of those (short
+ * dependency chains, no branch per element) are 0 iff every v is finite. */
+static inline int all_finite(const double *v, int n)
+{
+    double a = 0, b = 0;
+    int i;
+    for (i = 0; i + 1 < n; i += 2) { a += 0 * v[i]; b += 0 * v[i + 1]; }
+    if (i < n) a += 0 * v[i];
+    return a + b == 0;
+}
+
 static b7_status check_finite(const double *v, int n, const char *prefix, const char *const *names,
                               char *reason, size_t rn)
 {
     int i;
-    uint64_t bad = 0;
-    /* fast path, integer and branch-free: a double is NaN or Inf iff its exponent bits are all ones */
-    for (i = 0; i < n; i++) {
-        uint64_t u;
-        memcpy(&u, &v[i], sizeof u);
-        bad |= ~u & 0x7ff0000000000000ull ? 0 : 1;
-    }
-    if (!bad) return B7_OK;
+    if (all_finite(v, n)) return B7_OK;
     for (i = 0; i < n; i++) {
         if (!isfinite(v[i])) {
             if (names) b7_reason(reason, rn, "%s%s = %s: not a finite number", prefix, names[i], shortest_num(v[i]).s);
@@ -68,7 +71,9 @@ static b7_status check_finite(const double *v, int n, const char *prefix, const 
 
 static b7_status check_state(const double X[B7_NX], const double *Xd, char *reason, size_t n)
 {
-    b7_status st = check_finite(X, B7_NX, "", x_names, reason, n);
+    b7_status st;
+    if (all_finite(X, B7_NX) && (!Xd || all_finite(Xd, B7_NX))) return B7_OK;   /* the common case, inline */
+    st = check_finite(X, B7_NX, "", x_names, reason, n);
     if (st == B7_OK && Xd) st = check_finite(Xd, B7_NX, "d", x_names, reason, n);
     return st;
 }
@@ -106,6 +111,7 @@ b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX
 static void stack_rows(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                        b7_contact left, b7_contact right, b7_stack *S)
 {
+    if (left == B7_NONE && right == B7_NONE) { S->n = S->nrow[0] = S->nrow[1] = 0; return; }
     S->nrow[0] = b7_contact_rows_trig(m, t, X, Xd, B7_LEFT, left, S->A[0], S->adot, S->c);
     S->nrow[1] = b7_contact_rows_trig(m, t, X, Xd, B7_RIGHT, right, S->A[S->nrow[0]],
                                       S->adot + S->nrow[0], S->c + S->nrow[0]);
@@ -148,31 +154,34 @@ static b7_status kkt_solve(const double L[81], const b7_stack *S, const double r
         b7_chol9_solve_L(L, Y[k]);
     }
     {
-        /* (1) S = Y^T Y = G G^T, S lam = c - Y^T z */
-        double G[B7_MAXROWS][B7_MAXROWS], b[B7_MAXROWS];
+        /* (1) S = Y^T Y = G diag(d) G^T (G unit lower, LDL^T: one division per pivot and no square
+         * root in the chain), S lam = c - Y^T z. d_k is the squared norm of column k off the span of
+         * the previous ones, the pivot the GRAM_TOL test is about. */
+        double G[B7_MAXROWS][B7_MAXROWS], W[B7_MAXROWS][B7_MAXROWS], dinv[B7_MAXROWS], b[B7_MAXROWS];
         int gram_ok = 1;
         for (k = 0; k < n && gram_ok; k++) {
             double d = dot9(Y[k], Y[k]);
             const double skk = d;
             for (j = 0; j < k; j++) {
-                double sum = dot9(Y[k], Y[j]);
-                for (i = 0; i < j; i++) sum -= G[k][i] * G[j][i];
-                G[k][j] = sum / G[j][j];
-                d -= G[k][j] * G[k][j];
+                double w = dot9(Y[k], Y[j]);
+                for (i = 0; i < j; i++) w -= W[k][i] * G[j][i];
+                W[k][j] = w;
+                G[k][j] = w * dinv[j];
+                d -= w * G[k][j];
             }
             if (!(d > GRAM_TOL * skk)) gram_ok = 0;
-            else G[k][k] = sqrt(d);
+            else dinv[k] = 1 / d;
         }
         if (gram_ok) {
             for (k = 0; k < n; k++) {
                 double sum = c[k] - dot9(Y[k], z);
                 for (j = 0; j < k; j++) sum -= G[k][j] * b[j];
-                b[k] = sum / G[k][k];
+                b[k] = sum;
             }
             for (k = n - 1; k >= 0; k--) {
-                double sum = b[k];
+                double sum = b[k] * dinv[k];
                 for (j = k + 1; j < n; j++) sum -= G[j][k] * lam[j];
-                lam[k] = sum / G[k][k];
+                lam[k] = sum;
             }
             goto solved;
         }
@@ -288,8 +297,24 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
 {
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS], lam[B7_MAXROWS];
-    int i, j;
-    b7_status st = check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
+    int i;
+    b7_status st = all_finite(Gamma, B7_NU) ? B7_OK : check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
+    if (st == B7_OK && left == B7_NONE && right == B7_NONE) {
+        /* flight, the hot case: D X'' = B Gamma - H - Q by LDL^T (no constraint rows, no Cholesky) */
+        double H[B7_NX], Q[B7_NX], L[81];
+        st = b7_check_input(left, right, X, Xd, reason, n);
+        if (st != B7_OK) return st;
+        b7_trig_eval(m, X, &e.t);
+        b7_terms_from_trig(m, &e.t, Xd, e.D, H, Q);
+        if (!b7_ldl9(e.D, L)) return singular(reason, n, "inertia matrix D not positive definite", left, right, X);
+        b7_apply_input(m, Gamma, out->Xdd);
+        for (i = 0; i < B7_NX; i++) out->Xdd[i] -= H[i] + Q[i];
+        b7_ldl9_solve(L, out->Xdd);
+        if (!all_finite(out->Xdd, B7_NX)) return singular(reason, n, "non-finite accelerations", left, right, X);
+        memset(out->F, 0, sizeof out->F);
+        out->nrows = out->rank = out->redundant = 0;
+        return B7_OK;
+    }
     if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
     /* r = B Gamma - H - Q;  c = -A_c' X' */
@@ -298,8 +323,7 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     for (i = 0; i < e.S.n; i++) c[i] = -e.S.adot[i];
     if (kkt_solve(e.L, &e.S, r, c, out->Xdd, lam, &out->rank) != B7_OK)
         return singular(reason, n, "constrained dynamics singular (dependent contact rows with incompatible accelerations)", left, right, X);
-    for (i = 0; i < B7_NX; i++)
-        if (!isfinite(out->Xdd[i])) return singular(reason, n, "non-finite accelerations", left, right, X);
+    if (!all_finite(out->Xdd, B7_NX)) return singular(reason, n, "non-finite accelerations", left, right, X);
     unstack(&e.S, lam, out->F);
     out->nrows = e.S.n;
     out->redundant = out->rank < e.S.n;
@@ -461,8 +485,10 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
         double phi[B7_MAXROWS], floor[B7_MAXROWS], r[B7_NX] = {0}, dx[B7_NX], lam[B7_MAXROWS], Xr[B7_NX];
         int i, done = 1;
         hip_at_origin(X, Xr);
-        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
-        if (st != B7_OK) return st;
+        /* the residual first (trigonometry and rows only): after an integration step it is nearly
+         * always within the tolerance already, and D is factored only when a step is needed */
+        b7_trig_eval(m, Xr, &e.t);
+        stack_rows(m, &e.t, Xr, NULL, ct->kind[0], ct->kind[1], &e.S);
         contact_residual(m, &e.S, X, ct, phi, floor);
         /* |phi_k| <= tol, or at the round-off floor of the coordinates involved (far from the origin) */
         for (k = 0; k < e.S.n; k++) {
@@ -470,6 +496,8 @@ b7_status b7_project_position(const b7_model *m, double X[B7_NX], const b7_conta
             phi[k] = -phi[k];
         }
         if (done) return B7_OK;
+        st = eval_setup(m, Xr, NULL, ct->kind[0], ct->kind[1], 0, &e, reason, n);
+        if (st != B7_OK) return st;
         /* Gauss-Newton step of least D-norm: D dx - A^T lam = 0, A dx = -phi */
         if (kkt_solve(e.L, &e.S, r, phi, dx, lam, &rank) != B7_OK) break;
         for (i = 0; i < B7_NX; i++) X[i] += dx[i];
