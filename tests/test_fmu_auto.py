@@ -68,9 +68,9 @@ COLS = list(S.X_NAMES + S.XD_NAMES) + ["FxL", "FzL", "MyL", "FxR", "FzR", "MyR",
 # recorded with the FMU before contact_auto existed; re-recorded when the core's speed work (sincos,
 # unrolled solves) changed the round-off, after checking that those runs and the new ones differ by
 # 1.2e-14 / 1.8e-14 relative at most (gcc -O2, x86-64 glibc). Re-record only for such a change.
-OFF_HASHES = ("f557d4a1fbdc37f25b763eb4cc93e4e7092e63d943f4bed5b45a911cca5db955",
-              "273cd31f120ceb0f30ca0902a6315ad86d6e8917bcb0de637b19803c053f549a",
-              "b83b80667faf2905d4e249de41c2c686f59d312750e5c445ffa715e3919f7e3b")
+OFF_HASHES = ("d5e84220f6dc3c7984830f3188334acbc5a465f37855b0a5ebecfe55c6b0a508",
+              "c1b91f9f48e18834b1094273ed31a39f896eabd078b2d4a6e2cc27d4e1c3f0bc",
+              "5254cae1452b4256f476dbbbc3ff835f705ea49024b0c1f1f6772b4e9e1f5130")
 
 
 def test_contact_auto_false_is_bit_identical_to_before():
