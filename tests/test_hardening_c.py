@@ -102,9 +102,10 @@ def test_valgrind_memcheck(plain):
         pytest.skip("valgrind is not installed: memcheck of the C driver NOT run")
     vg = ["valgrind", "-q", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
           "--show-leak-kinds=all"]
-    drive(plain, "scenario", wrapper=vg)
-    drive(plain, "random", SEED + 1, 3, wrapper=vg)
-    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg)
+    slow = {"DRIVE_SLOWDOWN": "60"}     # valgrind runs every instruction ~50 times slower
+    drive(plain, "scenario", wrapper=vg, env=slow)
+    drive(plain, "random", SEED + 1, 3, wrapper=vg, env=slow)
+    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg, env=slow)
 
 
 def test_two_threads_bit_identical_to_sequential(fast):

@@ -29,7 +29,15 @@
 #include <time.h>
 #include <unistd.h>
 
-#define CALL_LIMIT 5.0   /* s: no single FMI call may take longer (the watchdog's unit) */
+/* s: no single FMI call may take longer (the watchdog's unit); DRIVE_SLOWDOWN (e.g. 60 under valgrind)
+ * scales it for a run whose every instruction is slower, not the FMU's work */
+static double call_limit_s(void)
+{
+    const char *f = getenv("DRIVE_SLOWDOWN");
+    const double k = f ? atof(f) : 1.0;
+    return 5.0 * (k >= 1 ? k : 1.0);
+}
+#define CALL_LIMIT call_limit_s()
 
 static int n_fail;
 #define CHECK(cond, ...)                                                              \
@@ -463,16 +471,12 @@ static void fuzz(uint64_t seed, double seconds)
             if (s == fmi2OK) {
                 read_all(&I, NULL);
                 if (((fmu_instance *)I.c)->state == FMU_ST_STEP_COMPLETE) {
-                    /* Bounding the work of one doStep (internal steps, huge torques) is the step loop's
-                     * (issue 10 items 2 and 5, another branch): states whose solver_max_step needs more
-                     * than 1000 internal steps for 1 ms, or with torques beyond 1e4 N m, are not stepped
-                     * here, and counted. */
+                    /* every restored state is stepped: the work of one doStep is bounded by the step
+                     * loop (B7_MAX_STEPS_PER_CALL internal steps, issue 10 items 2 and 5) */
                     double gmax = 0, dt;
                     int j;
                     for (j = 0; j < 6; j++) gmax = fmax(gmax, fabs(get_r(&I, GAMMA[j])));
-                    if (get_r(&I, "solver_max_step") < 1e-6 || gmax > 1e4 || fabs(t_of(&I)) > 1e6) {
-                        skipped++;
-                    } else {
+                    {
                         const double ms = get_r(&I, "solver_max_step"), tol = get_r(&I, "solver_tolerance");
                         dt = timed_step(&I, 1e-3);
                         if (dt > worst_call) {
@@ -491,7 +495,7 @@ static void fuzz(uint64_t seed, double seconds)
         if (((fmu_instance *)I.c)->state == FMU_ST_ERROR || rnd() % 16 == 0) fmi2Reset(I.c);
     }
     printf("fuzz: seed %llu, %ld blobs (%ld bit flips), %ld accepted, %ld stepped, %ld not stepped "
-           "(work bound of items 2/5), slowest doStep %.3f s (%s)\n",
+           "(none: every doStep is bounded), slowest doStep %.3f s (%s)\n",
            (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_call, worst_what);
     drop(&I);
     for (n = 0; n < 8; n++) free(blobs[n]);
