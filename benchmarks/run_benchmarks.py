@@ -267,7 +267,7 @@ def fmu_build_flags():
         subprocess.run([str(ROOT / "build.sh"), "fmu"], cwd=ROOT, check=True, capture_output=True)
     src = ROOT / "fmu_src"
     inc = [src, src / "core", src / "fmi", gen, Path(fmpy.__file__).resolve().parent / "c-code"]
-    return [a for d in inc for a in ("-I", d)], [src / "fmi" / "fmi2_cs.c", src / "biped7_fmu.c"]
+    return [a for d in inc for a in ("-I", d)], [src / "fmi" / n for n in ("fmi2_common.c", "fmi2_cs.c", "fmi2_me.c")] + [src / "biped7_fmu.c"]
 
 
 def step_peer(n, core, state, steps=200):

@@ -1,8 +1,8 @@
 /*
- * The Biped7 model behind the generic FMI 2.0 Co-Simulation wrapper (fmi2_cs.c): the variable
- * table of biped7_fmu_vars.h expanded into the wrapper's fmu_var rows, and the mapping of the
- * FMI life cycle onto the physics core (biped7.h). This file knows no physics: every number
- * comes from a core call.
+ * The Biped7 model behind the generic FMI 2.0 wrapper (fmi/: fmi2_common.c, fmi2_cs.c for
+ * Co-Simulation, fmi2_me.c for Model Exchange): the variable table of biped7_fmu_vars.h expanded
+ * into the wrapper's fmu_var rows, and the mapping of the FMI life cycle onto the physics core
+ * (biped7.h). This file knows no physics: every number comes from a core call.
  *
  *   fmi2ExitInitializationMode  b7_model_init(knee, parameters), then b7_sim_init from the
  *                               states' start values and the contacts (positions projected onto
@@ -16,6 +16,22 @@
  *                               b7_sim_set_contacts (an added contact must stand on the ground
  *                               within contact_tolerance, is anchored there and the plastic
  *                               impact map applied; a removed contact frees the foot)
+ * Model Exchange (the importer integrates X, X' with its own solver):
+ *   fmi2GetDerivatives          [X', X''], X'' = b7_forward_dynamics in the current mode with the
+ *                               Baumgarte terms of baumgarte_alpha, baumgarte_beta
+ *                               (b7_forward_dynamics_stabilized; zero on the contacts); the outputs
+ *                               ddq*, F* are the same numbers
+ *   fmi2GetEventIndicators      contact_auto: b7_event_indicators (heights of free corners, normal
+ *                               forces of active ones) minus the thresholds b7_event_thresholds
+ *                               (set at every event, cleared in fmi2CompletedIntegratorStep);
+ *                               contact_auto false: 1, 1, 1, 1 (no state events)
+ *   fmi2NewDiscreteStates       contact_auto: the indicators that triggered (b7_event_trigger) go
+ *                               to b7_contact_resolve (unilateral impact, mode selection, states
+ *                               projected onto the new mode), as fmi2DoStep's integrator does at a
+ *                               located event; valuesOfContinuousStatesChanged when X or X' changed
+ *                               (also by a mode switch of contact_left/right set in event mode);
+ *                               newDiscreteStatesNeeded while an indicator of the new mode still
+ *                               triggers (at most B7_MAX_CLOSE_EVENTS iterations, then an error)
  * On any core error the previous state and values are kept and the core's reason is logged.
  */
 #include "fmu_model.h"
@@ -101,8 +117,16 @@ static const char *const log_categories[] = {
     "logStatusError", "errors (always logged)",
 };
 
+static const fmu_state_var states[] = {
+#define B7_STATE(state, derivative, nominal) {B7V_##state, B7V_##derivative, nominal},
+#include "biped7_fmu_vars.h"
+};
+typedef char b7_states_check[sizeof states / sizeof states[0] == 2 * B7_NX ? 1 : -1];
+
 static const fmu_tables tables = {
     vars, (int)(sizeof vars / sizeof vars[0]),
+    states, (int)(sizeof states / sizeof states[0]),
+    B7_NCORNERS,
     enums, (int)(sizeof enums / sizeof enums[0]),
     items, (int)(sizeof items / sizeof items[0]),
     units, (int)(sizeof units / sizeof units[0]),
@@ -213,6 +237,16 @@ static fmi2Status outputs_at(fmu_instance *inst, const b7_sim *s, int track, cha
     b7_status st;
     memset(&out, 0, sizeof out);   /* padding too: serialised states are deterministic */
     st = b7_sim_outputs(&d->m, s, &out, reason, sizeof reason);
+    if (st == B7_OK && inst->model_exchange) {
+        /* ME: the accelerations and forces are those of the stabilised dynamics (= fmi2GetDerivatives) */
+        int f;
+        st = b7_baumgarte_apply(&d->m, s->X, s->Xd, &s->ct, d->baumgarte_alpha, d->baumgarte_beta, &out.fd, reason,
+                                sizeof reason);
+        for (f = 0; f < 2 && st == B7_OK; f++) {
+            out.cop_defined[f] = b7_center_of_pressure(&d->m, s->X, f, s->ct.kind[f], out.fd.F + 3 * f, &out.xCoP[f]);
+            out.contact_ok[f] = b7_contact_ok(&d->m, s->X, f, s->ct.kind[f], out.fd.F + 3 * f);
+        }
+    }
     if (st == B7_OK) d->out = out;   /* on failure the previous outputs stay */
     if (st != B7_OK) {
         snprintf(why, n, "outputs at t = %s in mode (left %s, right %s): %s", shortest_num(s->t).s, kind_name(s->ct.kind[0]),
@@ -254,6 +288,29 @@ static fmi2Status outputs_at(fmu_instance *inst, const b7_sim *s, int track, cha
     return status;
 }
 
+/* Not initialised yet: the state fmi2ExitInitializationMode will make of the start values (model
+ * built, state projected onto the contacts, contact_auto's initial mode). */
+static fmi2Status start_sim(fmu_instance *inst, b7_sim *s, char *why, size_t n)
+{
+    fmu_model_data *d = &inst->data;
+    char reason[B7_REASON_LEN];
+    b7_status st = b7_model_init(&d->m, (b7_knee)d->knee, &d->p, reason, sizeof reason);
+    if (st == B7_OK)
+        st = b7_sim_init(&d->m, s, &d->o, d->sim.t, d->sim.X, d->sim.Xd, (b7_contact)d->contact[0],
+                         (b7_contact)d->contact[1], NULL, reason, sizeof reason);
+    if (st != B7_OK) {
+        snprintf(why, n, "outputs of the start values: %s", reason);
+        return fmi2Error;
+    }
+    memcpy(s->Gamma, d->sim.Gamma, sizeof s->Gamma);
+    if (d->o.contact_auto &&
+        b7_contact_resolve(&d->m, s->t, s->X, s->Xd, s->Gamma, &s->ct, 0, NULL, reason, sizeof reason) != B7_OK) {
+        snprintf(why, n, "outputs of the start values: contact_auto: %s", reason);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 /* The outputs of the current state (lazily: only when stale); the reason of a failure in why. */
 static fmi2Status update_outputs(fmu_instance *inst, char *why, size_t n)
 {
@@ -261,24 +318,8 @@ static fmi2Status update_outputs(fmu_instance *inst, char *why, size_t n)
     fmi2Status status;
     if (!d->outputs_stale) return fmi2OK;
     if (inst->state == FMU_ST_INITIALIZATION) {
-        /* not initialised yet: the outputs of the start values as fmi2ExitInitializationMode
-         * will make them (model built, state projected onto the contacts) */
-        char reason[B7_REASON_LEN];
         b7_sim s;
-        b7_status st = b7_model_init(&d->m, (b7_knee)d->knee, &d->p, reason, sizeof reason);
-        if (st == B7_OK)
-            st = b7_sim_init(&d->m, &s, &d->o, d->sim.t, d->sim.X, d->sim.Xd, (b7_contact)d->contact[0],
-                             (b7_contact)d->contact[1], NULL, reason, sizeof reason);
-        if (st != B7_OK) {
-            snprintf(why, n, "outputs of the start values: %s", reason);
-            return fmi2Error;
-        }
-        memcpy(s.Gamma, d->sim.Gamma, sizeof s.Gamma);
-        if (d->o.contact_auto &&
-            b7_contact_resolve(&d->m, s.t, s.X, s.Xd, s.Gamma, &s.ct, 0, NULL, reason, sizeof reason) != B7_OK) {
-            snprintf(why, n, "outputs of the start values: contact_auto: %s", reason);
-            return fmi2Error;
-        }
+        if (start_sim(inst, &s, why, n) != fmi2OK) return fmi2Error;
         status = outputs_at(inst, &s, 0, why, n);
     } else {
         status = outputs_at(inst, &d->sim, 1, why, n);
@@ -292,6 +333,14 @@ fmi2Status fmu_model_update_outputs(fmu_instance *inst)
     char why[2 * B7_REASON_LEN];
     fmi2Status status = update_outputs(inst, why, sizeof why);
     return status > fmi2Warning ? fail(inst, "%s", why) : status;
+}
+
+/* The event indicators' thresholds after an event or the start (contact_auto only: without it
+ * there are no state events and a free corner may be anywhere) */
+static void set_thresholds(fmu_model_data *d)
+{
+    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, &d->sim.ct, 1, d->ev_thr);
+    else memset(d->ev_thr, 0, sizeof d->ev_thr);
 }
 
 /* ---- initialisation --------------------------------------------------------------------- */
@@ -365,6 +414,9 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst)
     d->policy_reported = 0;
     memset(d->impulse, 0, sizeof d->impulse);
     d->redundant_reported = 0;
+    set_thresholds(d);
+    d->me_values_changed = 0;
+    d->me_iterations = 0;
     d->outputs_stale = 1;
     out_status = outputs_at(inst, &d->sim, 1, why, sizeof why);
     if (out_status > fmi2Warning) {
@@ -387,7 +439,7 @@ fmi2Status fmu_model_values_changed(fmu_instance *inst)
     b7_status st;
     fmi2Status status;
     d->outputs_stale = 1;
-    if (inst->state != FMU_ST_STEP_COMPLETE || !d->initialized) return fmi2OK;
+    if ((inst->state != FMU_ST_STEP_COMPLETE && inst->state != FMU_ST_EVENT_MODE) || !d->initialized) return fmi2OK;
     if (d->o.contact_auto) {
         if (d->contact[0] == d->contact_initial[0] && d->contact[1] == d->contact_initial[1]) return fmi2OK;
         {
@@ -424,6 +476,11 @@ fmi2Status fmu_model_values_changed(fmu_instance *inst)
                     shortest_num(before.t).s, kind_name(want[0]), kind_name(want[1]), why);
     }
     b7_kinematics_eval(&d->m, before.X, before.Xd, &k0);
+    if (inst->model_exchange) {
+        /* the continuous states were re-initialised: fmi2NewDiscreteStates says so */
+        d->me_values_changed = 1;
+        set_thresholds(d);
+    }
     fmu_log(inst, fmi2OK, "logEvents",
             "t = %s: mode switch (left %s -> %s, right %s -> %s); impulse left (%.6g N.s, %.6g N.s, %.6g N.m.s), "
             "right (%.6g N.s, %.6g N.s, %.6g N.m.s); kinetic energy %.9g J -> %.9g J",
@@ -518,19 +575,196 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
     return status;
 }
 
+/* ---- Model Exchange --------------------------------------------------------------------- */
+fmi2Status fmu_model_set_time(fmu_instance *inst, double t)
+{
+    inst->data.sim.t = t;   /* nothing depends on the time itself: the outputs stay current */
+    return fmi2OK;
+}
+
+void fmu_model_get_continuous_states(const fmu_instance *inst, double x[])
+{
+    memcpy(x, inst->data.sim.X, B7_NX * sizeof x[0]);
+    memcpy(x + B7_NX, inst->data.sim.Xd, B7_NX * sizeof x[0]);
+}
+
+fmi2Status fmu_model_set_continuous_states(fmu_instance *inst, const double x[])
+{
+    fmu_model_data *d = &inst->data;
+    char reason[B7_REASON_LEN];
+    if (b7_state_check(x, x + B7_NX, reason, sizeof reason) != B7_OK)
+        return fail(inst, "fmi2SetContinuousStates at t = %s: %s; states kept", shortest_num(d->sim.t).s, reason);
+    memcpy(d->sim.X, x, sizeof d->sim.X);
+    memcpy(d->sim.Xd, x + B7_NX, sizeof d->sim.Xd);
+    d->outputs_stale = 1;
+    return fmi2OK;
+}
+
+/* ME calls that need the model built (after fmi2ExitInitializationMode) */
+static int need_initialized(fmu_instance *inst, const char *function)
+{
+    if (inst->data.initialized) return 1;
+    fail(inst, "%s: the instance was never initialised (the error state was entered before "
+         "fmi2ExitInitializationMode succeeded); fmi2Reset it", function);
+    return 0;
+}
+
+fmi2Status fmu_model_get_derivatives(fmu_instance *inst, double dx[])
+{
+    fmu_model_data *d = &inst->data;
+    fmi2Status status;
+    if (!need_initialized(inst, "fmi2GetDerivatives")) return fmi2Error;
+    status = fmu_model_update_outputs(inst);
+    if (status > fmi2Warning) return status;
+    memcpy(dx, d->sim.Xd, B7_NX * sizeof dx[0]);
+    memcpy(dx + B7_NX, d->out.fd.Xdd, B7_NX * sizeof dx[0]);
+    return status;
+}
+
+/* the indicators of the current state, thresholds subtracted (contact_auto false: all 1) */
+static fmi2Status indicators(fmu_instance *inst, const b7_sim *s, double z[B7_NCORNERS])
+{
+    fmu_model_data *d = &inst->data;
+    char reason[B7_REASON_LEN];
+    int c;
+    if (!d->o.contact_auto) {
+        for (c = 0; c < B7_NCORNERS; c++) z[c] = 1;
+        return fmi2OK;
+    }
+    if (b7_event_indicators(&d->m, s->X, s->Xd, s->Gamma, &s->ct, z, reason, sizeof reason) != B7_OK)
+        return fail(inst, "fmi2GetEventIndicators at t = %s in mode (left %s, right %s): %s", shortest_num(s->t).s,
+                    kind_name(s->ct.kind[0]), kind_name(s->ct.kind[1]), reason);
+    for (c = 0; c < B7_NCORNERS; c++) z[c] -= d->ev_thr[c];
+    return fmi2OK;
+}
+
+fmi2Status fmu_model_get_event_indicators(fmu_instance *inst, double z[])
+{
+    fmu_model_data *d = &inst->data;
+    if (inst->state == FMU_ST_INITIALIZATION) {
+        /* those of the state fmi2ExitInitializationMode will start from */
+        char why[2 * B7_REASON_LEN];
+        double thr[B7_NCORNERS];
+        b7_sim s;
+        fmi2Status st;
+        if (!d->o.contact_auto) return indicators(inst, &d->sim, z);
+        if (start_sim(inst, &s, why, sizeof why) != fmi2OK) return fail(inst, "fmi2GetEventIndicators: %s", why);
+        memcpy(thr, d->ev_thr, sizeof thr);
+        b7_event_thresholds(&d->m, s.X, &s.ct, 1, d->ev_thr);
+        st = indicators(inst, &s, z);
+        memcpy(d->ev_thr, thr, sizeof thr);
+        return st;
+    }
+    if (!need_initialized(inst, "fmi2GetEventIndicators")) return fmi2Error;
+    return indicators(inst, &d->sim, z);
+}
+
+fmi2Status fmu_model_enter_event_mode(fmu_instance *inst)
+{
+    inst->data.me_iterations = 0;
+    return fmi2OK;
+}
+
+fmi2Status fmu_model_completed_integrator_step(fmu_instance *inst, int *enter_event_mode)
+{
+    fmu_model_data *d = &inst->data;
+    *enter_event_mode = 0;
+    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, &d->sim.ct, 0, d->ev_thr);
+    return fmi2OK;
+}
+
+fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info)
+{
+    fmu_model_data *d = &inst->data;
+    const b7_sim before = d->sim;
+    char reason[B7_REASON_LEN], why[2 * B7_REASON_LEN];
+    double g[B7_NCORNERS];
+    b7_event_log *log;
+    b7_event ev;
+    fmi2Status status = fmi2OK, st_ev;
+    int trigger, changed;
+    info->valuesOfContinuousStatesChanged = d->me_values_changed ? fmi2True : fmi2False;
+    d->me_values_changed = 0;
+    if (!d->o.contact_auto) return fmi2OK;
+    if (indicators(inst, &d->sim, g) != fmi2OK) return fmi2Error;
+    trigger = b7_event_trigger(&d->m, &d->sim.ct, g);
+    if (!trigger) return fmi2OK;   /* nothing crossed: a time, step or input event, or a settled instant */
+    if (++d->me_iterations > B7_MAX_CLOSE_EVENTS)
+        return fail(inst, "fmi2NewDiscreteStates at t = %s: the event iteration does not settle: %d iterations at this "
+                    "instant (limit B7_MAX_CLOSE_EVENTS = %d), mode now left %s, right %s: the sticking contact has no "
+                    "admissible continuation here", shortest_num(d->sim.t).s, d->me_iterations, B7_MAX_CLOSE_EVENTS,
+                    kind_name(d->sim.ct.kind[0]), kind_name(d->sim.ct.kind[1]));
+    if (b7_contact_resolve(&d->m, d->sim.t, d->sim.X, d->sim.Xd, d->sim.Gamma, &d->sim.ct, trigger, &ev, reason,
+                           sizeof reason) != B7_OK) {
+        d->sim = before;
+        return fail(inst, "fmi2NewDiscreteStates at t = %s: contact event in mode (left %s, right %s): %s; state kept",
+                    shortest_num(before.t).s, kind_name(before.ct.kind[0]), kind_name(before.ct.kind[1]), reason);
+    }
+    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1];
+    if (changed) {
+        d->sim.event_count++;
+        d->sim.last_event_time = d->sim.t;
+        d->event_count = d->sim.event_count > 2147483647L ? 2147483647 : (int)d->sim.event_count;
+    }
+    if (ev.impact) {
+        memcpy(d->sim.impulse, ev.impulse, sizeof d->sim.impulse);
+        memcpy(d->impulse, ev.impulse, sizeof d->impulse);
+    }
+    d->sim.ind_valid = 0;
+    set_thresholds(d);
+    d->outputs_stale = 1;
+    status = update_outputs(inst, why, sizeof why);
+    if (status > fmi2Warning) {
+        d->sim = before;
+        d->outputs_stale = 1;
+        return fail(inst, "fmi2NewDiscreteStates at t = %s: the new mode (left %s, right %s) cannot be evaluated, state "
+                    "kept: %s", shortest_num(before.t).s, kind_name(ev.after[0]), kind_name(ev.after[1]), why);
+    }
+    if (memcmp(before.X, d->sim.X, sizeof before.X) != 0 || memcmp(before.Xd, d->sim.Xd, sizeof before.Xd) != 0)
+        info->valuesOfContinuousStatesChanged = fmi2True;
+    log = (b7_event_log *)inst->cb.allocateMemory(1, sizeof *log);
+    if (log) {
+        log->n = changed ? 1 : 0;
+        log->n_lost = 0;
+        log->ev[0] = ev;
+        st_ev = log_events(inst, log);
+        if (st_ev > status) status = st_ev;
+        inst->cb.freeMemory(log);
+    }
+    /* another iteration while the new mode's indicators still trigger (a cascade at this instant) */
+    if (changed) {
+        if (indicators(inst, &d->sim, g) != fmi2OK) return fmi2Error;
+        info->newDiscreteStatesNeeded = b7_event_trigger(&d->m, &d->sim.ct, g) ? fmi2True : fmi2False;
+    }
+    return status;
+}
+
+/* ---- directional derivatives: not provided yet (providesDirectionalDerivative = false); the
+ * core's exact derivatives plug in here ----------------------------------------------------- */
+fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueReference vUnknown_ref[],
+                                            size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                            const fmi2Real dvKnown[], fmi2Real dvUnknown[], char *why, size_t n)
+{
+    (void)inst; (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    snprintf(why, n, "not provided (providesDirectionalDerivative = false)");
+    return fmi2Error;
+}
+
 /* ---- a restored FMU state --------------------------------------------------------------- */
 /* What no variable shows, checked; what derives from the parameters, rebuilt (fmu_model.h). The
  * variables themselves have passed the setters' checks in the wrapper. */
 int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
 {
     fmu_model_data *d = &inst->data;
-    const int flags[4] = {d->initialized, d->outputs_stale, d->forces_unique, d->redundant_reported};
-    static const char *const flag_names[4] = {"initialized", "outputs_stale", "forces_unique", "redundant_reported"};
-    const int after_init = inst->state == FMU_ST_STEP_COMPLETE || inst->state == FMU_ST_TERMINATED;
+    const int flags[5] = {d->initialized, d->outputs_stale, d->forces_unique, d->redundant_reported, d->me_values_changed};
+    static const char *const flag_names[5] = {"initialized", "outputs_stale", "forces_unique", "redundant_reported",
+                                              "me_values_changed"};
+    const int after_init = inst->state == FMU_ST_STEP_COMPLETE || inst->state == FMU_ST_EVENT_MODE ||
+                           inst->state == FMU_ST_CONTINUOUS_TIME || inst->state == FMU_ST_TERMINATED;
     char reason[B7_REASON_LEN];
     b7_model m;
     int i, f;
-    for (i = 0; i < 4; i++)
+    for (i = 0; i < 5; i++)
         if (flags[i] != 0 && flags[i] != 1) { snprintf(why, n, "internal flag %s = %d (must be 0 or 1)", flag_names[i], flags[i]); return 0; }
     if (d->initialized != after_init) {
         snprintf(why, n, "initialized = %d in machine state %d", d->initialized, (int)inst->state);
@@ -545,6 +779,16 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
         snprintf(why, n, "negative step counters");
         return 0;
     }
+    if (d->me_iterations < 0 || d->me_iterations > B7_MAX_CLOSE_EVENTS) {
+        snprintf(why, n, "event iteration count %d (must be in [0, %d])", d->me_iterations, B7_MAX_CLOSE_EVENTS);
+        return 0;
+    }
+    for (i = 0; i < B7_NCORNERS; i++)
+        if (!(d->ev_thr[i] <= 0 && d->ev_thr[i] >= -2 * B7_TOUCH_TOL - d->o.ground_tol)) {
+            snprintf(why, n, "event indicator threshold %d = %s (must be in [-(2e-9 + contact_tolerance), 0] m)", i,
+                     shortest_num(d->ev_thr[i]).s);
+            return 0;
+        }
     d->outputs_stale = 1;   /* the outputs are recomputed from the state, never taken from the blob */
     if (!d->initialized) return 1;   /* start values: checked by fmi2ExitInitializationMode as when set */
     /* the model constants come from the parameters, not from the blob */
@@ -569,6 +813,9 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
         snprintf(why, n, "integrator step proposal h = %s (must be in [0, 1] s)", shortest_num(d->sim.h).s);
         return 0;
     }
+    /* Model Exchange: the importer's solver integrates without projection (Baumgarte holds the drift)
+     * and fmi2SetContinuousStates accepts any state within the limits: so does a restored state */
+    if (inst->model_exchange) return 1;
     {
         /* on the contacts, positions and velocities, as every accepted step leaves the state */
         const double err = b7_constraint_error(&d->m, d->sim.X, &d->sim.ct);

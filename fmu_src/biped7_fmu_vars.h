@@ -1,6 +1,6 @@
 /*
  * The variables of the Biped7 FMU, declared once. Everything about a variable is here: the
- * getters and setters (fmi2_cs.c through biped7_fmu.c), the start values, modelDescription.xml
+ * getters and setters (fmi2_common.c through biped7_fmu.c), the start values, modelDescription.xml
  * and documentation/index.html (gen_model_description.c, build_fmu.py) are all expanded from
  * these rows. Names, units and meanings are the contract of shared/INTERFACE.md.
  *
@@ -28,6 +28,11 @@
  *                directly); NONE for time, inputs and states
  *   storage      member designator of the value in fmu_model_data (fmu_config.h)
  *
+ * B7_STATE(state, derivative, nominal)
+ *   Model Exchange: a continuous state (a row of B7_VAR) and its derivative (another row), in
+ *   the order of the state vector; modelDescription.xml gives the derivative its derivative=
+ *   attribute and a <Derivatives> entry. nominal: fmi2GetNominalsOfContinuousStates.
+ *
  * Value references are unique (a duplicate is a compile error: they are case labels of a
  * switch in biped7_fmu.c), grouped by hundreds: 0 time, 1-99 parameters and inputs,
  * 100-199 states, 200-299 computed outputs, 400-499 the points of the stick figure.
@@ -45,6 +50,9 @@
 #ifndef B7_VAR
 #define B7_VAR(name, vr, type, causality, variability, initial, unit, start, min, max, deps, storage, description)
 #endif
+#ifndef B7_STATE
+#define B7_STATE(state, derivative, nominal)
+#endif
 
 /* ---- named Integer values ---------------------------------------------------------------- */
 B7_ENUM(KneeType, "knee design")
@@ -59,6 +67,8 @@ B7_ITEM(ContactKind, toe, 3, "toe point held on the ground (a pin)")
 /* ---- units (SI base-unit exponents kg, m, s, rad) --------------------------------------- */
 B7_UNIT("1", 0, 0, 0, 0)          /* dimensionless (mu, solver_tolerance) */
 B7_UNIT("s", 0, 0, 1, 0)
+B7_UNIT("1/s", 0, 0, -1, 0)
+B7_UNIT("1/s2", 0, 0, -2, 0)
 B7_UNIT("kg", 1, 0, 0, 0)
 B7_UNIT("kg.m2", 1, 2, 0, 0)
 B7_UNIT("m", 0, 1, 0, 0)
@@ -120,6 +130,10 @@ B7_VAR(contact_auto, 43, BOOLEAN, PARAMETER, FIXED, EXACT, NOUNIT, 0, NOMIN, NOM
        "true: the FMU decides each foot's contact itself (unilateral heel and toe corners, touchdown, lift-off and roll-over events located inside the step, plastic impacts); contact_left/contact_right are then only the initial modes")
 B7_VAR(event_tolerance, 44, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.event_tol, 0, NOMAX, NUMERICS, o.event_tol,
        "contact_auto: how closely the time of an event is located inside a step, in [1e-15, 1e-3] s")
+B7_VAR(baumgarte_alpha, 45, REAL, PARAMETER, TUNABLE, EXACT, "1/s", 20, 0, 1e6, NUMERICS, baumgarte_alpha,
+       "Model Exchange only: velocity gain of the Baumgarte stabilisation of the active contacts, c'' + alpha c' + beta (c - c*) = 0 (the importer's solver does not project onto the contacts; constraint_error shows the drift); 0 with baumgarte_beta = 0: none")
+B7_VAR(baumgarte_beta, 46, REAL, PARAMETER, TUNABLE, EXACT, "1/s2", 100, 0, 1e12, NUMERICS, baumgarte_beta,
+       "Model Exchange only: position gain of the Baumgarte stabilisation (see baumgarte_alpha); the default pair (20/s, 100/s2) is critically damped at 10 rad/s")
 
 /* ---- inputs ----------------------------------------------------------------------------- */
 B7_VAR(Gamma1, 50, REAL, INPUT, CONTINUOUS, EXACT, "N.m", 0, NOMIN, NOMAX, NONE, sim.Gamma[0], "torque on th1 (left ankle), held over a communication step")
@@ -148,6 +162,13 @@ B7_VAR(dq5, 115, REAL, OUTPUT, CONTINUOUS, EXACT, "rad/s", D.Xd[5], NOMIN, NOMAX
 B7_VAR(dq6, 116, REAL, OUTPUT, CONTINUOUS, EXACT, "rad/s", D.Xd[6], NOMIN, NOMAX, NONE, sim.Xd[6], "rate of q6")
 B7_VAR(dxH, 117, REAL, OUTPUT, CONTINUOUS, EXACT, "m/s", D.Xd[7], NOMIN, NOMAX, NONE, sim.Xd[7], "hip velocity x")
 B7_VAR(dzH, 118, REAL, OUTPUT, CONTINUOUS, EXACT, "m/s", D.Xd[8], NOMIN, NOMAX, NONE, sim.Xd[8], "hip velocity z")
+
+/* ---- Model Exchange: the continuous states (in the order of the state vector) and their
+ * derivatives: der(q) = dq (a state itself), der(dq) = ddq (an output) ------------------- */
+B7_STATE(q0, dq0, 1) B7_STATE(q1, dq1, 1) B7_STATE(q2, dq2, 1) B7_STATE(q3, dq3, 1) B7_STATE(q4, dq4, 1)
+B7_STATE(q5, dq5, 1) B7_STATE(q6, dq6, 1) B7_STATE(xH, dxH, 1) B7_STATE(zH, dzH, 1)
+B7_STATE(dq0, ddq0, 1) B7_STATE(dq1, ddq1, 1) B7_STATE(dq2, ddq2, 1) B7_STATE(dq3, ddq3, 1) B7_STATE(dq4, ddq4, 1)
+B7_STATE(dq5, ddq5, 1) B7_STATE(dq6, ddq6, 1) B7_STATE(dxH, ddxH, 1) B7_STATE(dzH, ddzH, 1)
 
 /* ---- outputs computed at the current state and inputs ----------------------------------- */
 B7_VAR(ddq0, 200, REAL, OUTPUT, CONTINUOUS, CALCULATED, "rad/s2", NOSTART, NOMIN, NOMAX, INPUTS, out.fd.Xdd[0], "acceleration of q0 at the current state and inputs")
@@ -256,3 +277,4 @@ B7_VAR(zCoMTrunk, 421, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m", NOSTART, NOMIN
 #undef B7_ITEM
 #undef B7_UNIT
 #undef B7_VAR
+#undef B7_STATE

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Build dist/Biped7.fmu (FMI 2.0 Co-Simulation) from fmu_src/.
+"""Build dist/Biped7.fmu (FMI 2.0, Co-Simulation and Model Exchange in one binary) from fmu_src/.
 
 Python standard library only, plus a C compiler. Steps:
 
@@ -46,8 +46,9 @@ CORE_LIB_NAME = "libbiped7"     # --core-lib-dir: the core alone, for the ctypes
 # physics), and fmu_src/ itself the Biped7 model file that binds the two (variable table, config).
 # Paths below are relative to fmu_src/; the FMU's sources/ folder holds them flat.
 CORE_C = sorted("core/" + p.name for p in (HERE / "core").glob("*.c"))      # the physics core: all of core/
-WRAPPER_C = ["fmi/fmi2_cs.c", "biped7_fmu.c"]
-HEADERS = sorted("core/" + p.name for p in (HERE / "core").glob("*.h")) + ["fmi/fmu_model.h", "fmu_config.h",
+# the generic wrapper: what both interfaces share, Co-Simulation, Model Exchange; then the model file
+WRAPPER_C = ["fmi/fmi2_common.c", "fmi/fmi2_cs.c", "fmi/fmi2_me.c", "biped7_fmu.c"]
+HEADERS = sorted("core/" + p.name for p in (HERE / "core").glob("*.h")) + ["fmi/fmu_model.h", "fmi/fmi2_internal.h", "fmu_config.h",
                                                                           "biped7_fmu_vars.h"]
 INCLUDE_DIRS = ["", "core", "fmi"]
 GENERATOR_C = "fmi/gen_model_description.c"
@@ -161,7 +162,9 @@ def render_documentation(md_xml: Path, out: Path, readme: Path | None) -> None:
         items = ", ".join(f"{esc(it.get('name'))} = {it.get('value')} ({esc(it.get('description', ''))})"
                           for it in st.find("Enumeration"))
         enums.append(f"<li><b>{esc(st.get('name'))}</b>: {items}</li>")
-    caps = "".join(f"<li>{esc(k)} = {esc(v)}</li>" for k, v in cs.attrib.items())
+    me = root.find("ModelExchange")
+    caps = "".join(f"<li>CoSimulation: {esc(k)} = {esc(v)}</li>" for k, v in cs.attrib.items())
+    caps += "".join(f"<li>ModelExchange: {esc(k)} = {esc(v)}</li>" for k, v in (me.attrib.items() if me is not None else []))
     readme_html = ""
     if readme is not None:
         readme_html = f"<h2>README_FMU.md</h2>\n<pre>{esc(readme.read_text())}</pre>\n"
@@ -170,7 +173,7 @@ def render_documentation(md_xml: Path, out: Path, readme: Path | None) -> None:
 <style>body{{font-family:sans-serif;max-width:80em;margin:auto}} table{{border-collapse:collapse}}
 td,th{{border:1px solid #aaa;padding:2px 6px;font-size:90%;vertical-align:top}} pre{{white-space:pre-wrap}}</style>
 </head><body>
-<h1>{esc(root.get('modelName'))}: FMI 2.0 Co-Simulation FMU</h1>
+<h1>{esc(root.get('modelName'))}: FMI 2.0 FMU for Co-Simulation and Model Exchange</h1>
 <p>{esc(root.get('description', ''))}</p>
 <p>Version {esc(root.get('version', ''))}, GUID <code>{esc(root.get('guid'))}</code>. This page and
 modelDescription.xml are generated from the variable table <code>biped7_fmu_vars.h</code>.</p>

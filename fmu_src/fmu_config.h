@@ -1,5 +1,5 @@
 /*
- * The Biped7 model's configuration for the generic FMI 2.0 Co-Simulation wrapper (fmu_model.h):
+ * The Biped7 model's configuration for the generic FMI 2.0 wrapper (Co-Simulation and Model Exchange) (fmu_model.h):
  * its identifier and GUID, and fmu_model_data, the struct that holds every value of one
  * instance (the storage column of biped7_fmu_vars.h points into it).
  */
@@ -15,7 +15,8 @@
 #define MODEL_DESCRIPTION "Exact dynamic model of the 7-body planar biped robot (Hobon, Lakbakbi Elyaaqoubi, Abba 2013) " \
     "with conventional (CK) or rolling (RK) knees and flat/heel/toe/no contact of each foot, set by hand or decided by the model " \
     "(contact_auto: unilateral heel and toe corners, events located inside the step, plastic impacts); " \
-    "DOPRI5 integration with projection onto the contacts"
+    "Co-Simulation: DOPRI5 integration with projection onto the contacts; Model Exchange: the constrained dynamics with " \
+    "Baumgarte stabilisation, contact events as event indicators"
 #define MODEL_DEFAULT_STOP_TIME 1.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
 
@@ -42,6 +43,11 @@ typedef struct {
     int contact_initial[2];         /* contact_left/right at initialisation (changing them later is an error) */
     int friction_reported[2];       /* the current stretch of |Fx| > mu Fz of each foot was logged */
     int policy_reported;            /* the current stretch of ill-posed contact events was warned */
+    /* Model Exchange */
+    double baumgarte_alpha, baumgarte_beta;   /* gains of the constraint stabilisation (1/s, 1/s2) */
+    double ev_thr[B7_NCORNERS];     /* thresholds of the event indicators (b7_event_thresholds) */
+    int me_values_changed;          /* a mode switch in event mode re-initialised the continuous states */
+    int me_iterations;              /* fmi2NewDiscreteStates calls of the current event instant */
 } fmu_model_data;
 
 #endif

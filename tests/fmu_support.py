@@ -86,8 +86,19 @@ class Slave:
     (a list of (instance name, status, category, message))."""
 
     def __init__(self, name="biped", unzipdir=None, logging=True):
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+        from fmpy.fmi2 import FMU2Slave
+
+        md = model_description()
+        self._callbacks()
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir or extracted()),
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate(callbacks=self._cb, loggingOn=logging)
+        self.t = 0.0
+
+    def _callbacks(self):
+        """self.vr, self.types, self.log and the callbacks (self._cb) that capture the log."""
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE, calloc, free)
 
         md = model_description()
         self.vr = vr_of()
@@ -105,10 +116,6 @@ class Slave:
         self._cb.logger = self._logger
         self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir or extracted()),
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate(callbacks=self._cb, loggingOn=logging)
-        self.t = 0.0
 
     # values by name
     def set(self, **values):

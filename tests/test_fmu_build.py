@@ -28,8 +28,9 @@ def test_fmu_layout():
     assert "modelDescription.xml" in names
     assert "binaries/linux64/Biped7.so" in names
     assert "documentation/index.html" in names
-    for f in ("biped7_model.c", "biped7_dynamics.c", "biped7_linalg.c", "biped7_sim.c", "fmi2_cs.c", "biped7_fmu.c",
-              "biped7.h", "biped7_internal.h", "fmu_model.h", "fmu_config.h", "biped7_fmu_vars.h",
+    for f in ("biped7_model.c", "biped7_dynamics.c", "biped7_linalg.c", "biped7_sim.c", "fmi2_common.c", "fmi2_cs.c",
+              "fmi2_me.c", "biped7_fmu.c", "biped7.h", "biped7_internal.h", "fmu_model.h", "fmi2_internal.h",
+              "fmu_config.h", "biped7_fmu_vars.h",
               "biped7_fmu_guid.h", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"):
         assert "sources/" + f in names, f
 
@@ -42,6 +43,12 @@ def test_capabilities(md):
     assert not cs.needsExecutionTool
     assert not cs.canBeInstantiatedOnlyOncePerProcess
     assert md.fmiVersion == "2.0"
+    me = md.modelExchange   # both interfaces in one FMU, one binary
+    assert me is not None and me.modelIdentifier == cs.modelIdentifier
+    assert me.canGetAndSetFMUstate and me.canSerializeFMUstate and not me.needsExecutionTool
+    assert me.needsCompletedIntegratorStep   # it clears the indicators' touchdown thresholds
+    assert not cs.providesDirectionalDerivative and not me.providesDirectionalDerivative
+    assert md.numberOfEventIndicators == 4 and md.numberOfContinuousStates == 18
 
 
 def test_interface_names_present(md):
@@ -117,25 +124,35 @@ def test_value_references_unique_per_type(md):
 
 def test_model_structure(md):
     """Outputs: the states and the kinematic outputs have no direct feedthrough, accelerations
-    and everything computed from the contact forces depend on Gamma1..Gamma6."""
+    and everything computed from the contact forces depend on Gamma1..Gamma6; every computed output
+    depends on the continuous states (the knowns of Model Exchange), a state output on itself only.
+    Derivatives: der(q) = dq (itself a state), der(dq) = ddq (states and inputs)."""
     index = {v.name: i for i, v in enumerate(md.modelVariables)}
     gammas = {md.modelVariables[index[g]] for g in S.GAMMA}
     outputs = {u.variable.name: u for u in md.outputs}
     assert set(outputs) == {v.name for v in md.modelVariables if v.causality == "output"}
     feed = set(S.XDD_NAMES + S.F_NAMES + ["xCoPL", "xCoPR", "contact_ok_L", "contact_ok_R"])
+    states = {md.modelVariables[index[n]] for n in S.X_NAMES + S.XD_NAMES}
     for name, u in outputs.items():
         deps = set(u.dependencies)
         if name in feed:
-            assert deps == gammas, name
+            assert deps == gammas | states, name
             assert set(u.dependenciesKind) == {"dependent"}
+        elif name in S.X_NAMES + S.XD_NAMES:
+            assert deps == {u.variable}, name
         else:
-            assert deps == set(), name
+            assert deps == states, name
+    der = [(u.variable.name, u.variable.derivative.name, set(u.dependencies)) for u in md.derivatives]
+    assert [d[1] for d in der] == S.X_NAMES + S.XD_NAMES   # the state vector: q0..zH, dq0..dzH
+    assert [d[0] for d in der] == S.XD_NAMES + S.XDD_NAMES
+    for name, state, deps in der:
+        want = {md.modelVariables[index[name]]} if name in S.XD_NAMES else states | gammas
+        assert deps == want, name
     init = {u.variable.name: u for u in md.initialUnknowns}
     assert set(init) == {v.name for v in md.modelVariables if v.causality == "output" and v.initial == "calculated"}
-    states = {md.modelVariables[index[n]] for n in S.X_NAMES + S.XD_NAMES}
     params = {v for v in md.modelVariables if v.causality == "parameter"}
     solver = {md.modelVariables[index[n]] for n in ("solver_tolerance", "solver_max_step", "contact_tolerance",
-                                                   "event_tolerance")}
+                                                   "event_tolerance", "baumgarte_alpha", "baumgarte_beta")}
     for name, u in init.items():
         deps = set(u.dependencies)
         want = states | (params - solver) | (gammas if name in feed else set())
@@ -147,12 +164,20 @@ def test_exported_symbols_are_exactly_fmi2():
     out = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True).stdout
     symbols = {line.split()[-1] for line in out.splitlines() if line.strip()}
     expected = {"fmi2" + n for n in (
+        # common to both interfaces
         "GetTypesPlatform", "GetVersion", "SetDebugLogging", "Instantiate", "FreeInstance", "SetupExperiment",
         "EnterInitializationMode", "ExitInitializationMode", "Terminate", "Reset", "GetReal", "GetInteger",
         "GetBoolean", "GetString", "SetReal", "SetInteger", "SetBoolean", "SetString", "GetFMUstate", "SetFMUstate",
         "FreeFMUstate", "SerializedFMUstateSize", "SerializeFMUstate", "DeSerializeFMUstate",
-        "GetDirectionalDerivative", "SetRealInputDerivatives", "GetRealOutputDerivatives", "DoStep", "CancelStep",
-        "GetStatus", "GetRealStatus", "GetIntegerStatus", "GetBooleanStatus", "GetStringStatus")}
+        "GetDirectionalDerivative",
+        # Co-Simulation
+        "SetRealInputDerivatives", "GetRealOutputDerivatives", "DoStep", "CancelStep",
+        "GetStatus", "GetRealStatus", "GetIntegerStatus", "GetBooleanStatus", "GetStringStatus",
+        # Model Exchange
+        "EnterEventMode", "NewDiscreteStates", "EnterContinuousTimeMode", "CompletedIntegratorStep", "SetTime",
+        "SetContinuousStates", "GetDerivatives", "GetEventIndicators", "GetContinuousStates",
+        "GetNominalsOfContinuousStates")}
+    assert len(expected) == 44   # the whole FMI 2.0 function set (fmi2Functions.h)
     assert symbols == expected
     # and it needs nothing beyond libc/libm
     needed = subprocess.run(["objdump", "-p", str(lib)], capture_output=True, text=True).stdout
@@ -180,7 +205,8 @@ def test_sources_compile_into_an_equivalent_binary(tmp_path):
     src = d / "sources"
     files = S.model_description().buildConfigurations[0].sourceFileSets[0].sourceFiles
     core = [p.name for p in (S.FMU_SRC / "core").glob("*.c")]
-    assert "biped7_model.c" in core and sorted(files) == sorted(core + ["fmi2_cs.c", "biped7_fmu.c"])
+    assert "biped7_model.c" in core and sorted(files) == sorted(core + ["fmi2_common.c", "fmi2_cs.c", "fmi2_me.c",
+                                                                        "biped7_fmu.c"])
     lib = d / "binaries" / "linux64" / "Biped7.so"
     lib.unlink()
     subprocess.run(["cc", "-std=c99", "-O2", "-shared", "-fPIC", "-I", str(src), "-o", str(lib)]

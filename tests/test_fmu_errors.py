@@ -378,12 +378,13 @@ def test_instantiate_rejects_bad_arguments_without_crashing():
     n = len(s.log)
     assert inst(None, 1, guid, None, cb, 0, 0) is None                       # no name
     assert inst(b"", 1, guid, None, cb, 0, 0) is None                        # empty name
-    assert inst(b"x", 0, guid, None, cb, 0, 0) is None                       # Model Exchange
+    assert inst(b"x", 7, guid, None, cb, 0, 0) is None                       # no such fmuType
     assert inst(b"x", 1, None, None, cb, 0, 0) is None                       # no GUID
     assert inst(b"x", 1, b"{not-the-guid}", None, cb, 0, 0) is None          # another build
     msgs = [m for (_, st, _, m) in s.log[n:] if st == fmi2Error]
     assert len(msgs) == 5
-    assert "missing instance name" in msgs[0] and "Co-Simulation" in msgs[2] and "{not-the-guid}" in msgs[4]
+    assert "missing instance name" in msgs[0] and "fmuType = 7" in msgs[2] and "Model Exchange" in msgs[2]
+    assert "{not-the-guid}" in msgs[4]
     # NULL callbacks: allowed (calloc/free, no logger)
     c = inst(b"x", 1, guid, None, None, 0, 1)
     assert c is not None

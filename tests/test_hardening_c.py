@@ -30,7 +30,8 @@ SANITIZE = ["-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-r
 
 def sources():
     src = [ROOT / "tests" / "c" / "drive_fmu.c", *sorted((ROOT / "fmu_src" / "core").glob("*.c")),
-           ROOT / "fmu_src" / "fmi" / "fmi2_cs.c", ROOT / "fmu_src" / "biped7_fmu.c"]
+           *(ROOT / "fmu_src" / "fmi" / n for n in ("fmi2_common.c", "fmi2_cs.c", "fmi2_me.c")),
+           ROOT / "fmu_src" / "biped7_fmu.c"]
     return [str(p) for p in src]
 
 
@@ -102,9 +103,12 @@ def test_valgrind_memcheck(plain):
         pytest.skip("valgrind is not installed: memcheck of the C driver NOT run")
     vg = ["valgrind", "-q", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
           "--show-leak-kinds=all"]
-    drive(plain, "scenario", wrapper=vg)
-    drive(plain, "random", SEED + 1, 3, wrapper=vg)
-    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg)
+    # the per-call limit and the watchdog scaled by valgrind's slowdown (a legitimate 1 s doStep of a
+    # fuzzed stiff state takes ~50 s under memcheck)
+    slow = {"BIPED7_DRIVE_SLOWDOWN": "60"}
+    drive(plain, "scenario", wrapper=vg, env=slow)
+    drive(plain, "random", SEED + 1, 3, wrapper=vg, env=slow)
+    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg, env=slow)
 
 
 def test_two_threads_bit_identical_to_sequential(fast):

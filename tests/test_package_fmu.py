@@ -117,7 +117,8 @@ def test_kinematic_outputs_are_state_only_and_in_their_block():
         assert (v.causality, v.variability, v.initial, v.unit) == ("output", "continuous", "calculated", "m"), n
         assert 400 <= v.valueReference < 500, n
     outputs = {u.variable.name: u for u in md.outputs}
-    assert all(not outputs[n].dependencies for n in names)
+    states = set(S.X_NAMES + S.XD_NAMES)   # the continuous states of Model Exchange
+    assert all({d.name for d in outputs[n].dependencies} == states for n in names)   # no input among them
 
 
 def test_drawing_needs_only_the_fmu(monkeypatch, tmp_path):

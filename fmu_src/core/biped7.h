@@ -280,6 +280,34 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
                              const double Gamma[B7_NU], b7_contacts *ct, int trigger, b7_event *ev,
                              char *reason, size_t reason_len);
 
+/* ---- Model Exchange (the importer integrates; fmu_src/biped7_fmu.c) ------------------------ */
+/* Baumgarte stabilisation of the active rows of the mode ct, for an integrator that does not
+ * project: the rows obey  c'' + alpha c' + beta (c - c*) = 0  instead of c'' = 0 (alpha 1/s, beta
+ * 1/s2, both >= 0; c - c* the residuals of b7_constraint_error). Applied to a result of
+ * b7_forward_dynamics at (X, Xd) in that mode: X'' changes by the least D-norm change,
+ * D^-1 A^T mu with (A D^-1 A^T) mu = -(alpha c' + beta (c - c*)), and mu is added to the
+ * multipliers F; dependent rows (redundant contacts) take mu = 0. On the manifold (c = c*,
+ * c' = 0) out is left as it is, bit for bit. */
+b7_status b7_baumgarte_apply(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const b7_contacts *ct,
+                             double alpha, double beta, b7_fd_result *out, char *reason, size_t reason_len);
+/* b7_forward_dynamics in the mode ct followed by b7_baumgarte_apply. */
+b7_status b7_forward_dynamics_stabilized(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                         const double Gamma[B7_NU], const b7_contacts *ct, double alpha, double beta,
+                                         b7_fd_result *out, char *reason, size_t reason_len);
+/* The thresholds the event indicators are measured from (indicator = b7_event_indicators - thr),
+ * the integrator's rule of b7_sim_step_events: a free corner that rests within B7_TOUCH_TOL of
+ * the ground (just released) touches down when it goes B7_TOUCH_TOL below where it is (and below
+ * 0): thr = min(z, 0) - B7_TOUCH_TOL; 0 for every other corner. at_event 1: set them (after an
+ * event, at the start); 0: after an integrator step, only clear those of corners that have risen
+ * above B7_TOUCH_TOL (the indicator keeps its sign). */
+void b7_event_thresholds(const b7_model *m, const double X[B7_NX], const b7_contacts *ct, int at_event,
+                         double thr[B7_NCORNERS]);
+/* The indicators g (thresholds subtracted) that trigger an event at this instant, as a mask for
+ * b7_contact_resolve: g <= B7_TOUCH_TOL of a free corner, g <= the mode selection's force
+ * tolerance (1e-10 M g) of an active one (an importer's root finder may stop a hair before the
+ * crossing). */
+int b7_event_trigger(const b7_model *m, const b7_contacts *ct, const double g[B7_NCORNERS]);
+
 /* The events of one b7_sim_step_events call (in time order; n_lost counts those beyond cap). */
 typedef struct {
     int n, n_lost;

@@ -507,3 +507,120 @@ b7_status b7_contact_resolve(const b7_model *m, double t, double X[B7_NX], doubl
     if (ev_out) *ev_out = ev;
     return B7_OK;
 }
+
+/* ---- Model Exchange: stabilised dynamics and event thresholds ------------------------------ */
+/* The residuals phi of the active rows (layout of the stacked rows: left then right, x, z, angle),
+ * as b7_constraint_error forms them: each row's offset from the hip, computed with the hip at the
+ * origin, plus the hip's distance from the target (no cancellation far from the origin). */
+static int residuals(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const b7_contacts *ct,
+                     double A[B7_MAXROWS][B7_NX], double phi[B7_MAXROWS], double vel[B7_MAXROWS], int foot_of[B7_MAXROWS],
+                     int row_of[B7_MAXROWS])
+{
+    double Xr[B7_NX];
+    int f, k = 0, r, i;
+    memcpy(Xr, X, sizeof Xr);
+    Xr[7] = Xr[8] = 0;
+    for (f = 0; f < 2; f++) {
+        double Af[3 * B7_NX], c[3];
+        const int n = ct->kind[f] == B7_NONE ? 0 : b7_contact_rows(m, f, ct->kind[f], Xr, NULL, Af, NULL, c);
+        for (r = 0; r < n; r++, k++) {
+            memcpy(A[k], Af + B7_NX * r, sizeof A[k]);
+            phi[k] = r == 0 ? (X[7] - ct->anchor_x[f]) + c[0]
+                   : r == 1 ? (X[8] - (ct->kind[f] == B7_FLAT ? m->p.hp : 0)) + c[1] : c[2];
+            vel[k] = 0;
+            for (i = 0; i < B7_NX; i++) vel[k] += A[k][i] * Xd[i];
+            foot_of[k] = f;
+            row_of[k] = r;
+        }
+    }
+    return k;
+}
+
+b7_status b7_baumgarte_apply(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const b7_contacts *ct,
+                             double alpha, double beta, b7_fd_result *out, char *reason, size_t n)
+{
+    double A[B7_MAXROWS][B7_NX], phi[B7_MAXROWS], vel[B7_MAXROWS], Y[B7_MAXROWS][B7_NX], W[B7_MAXROWS][B7_MAXROWS];
+    double rhs[B7_MAXROWS], mu[B7_MAXROWS], D[81], L[81], dx[B7_NX], wmax = 0;
+    int foot_of[B7_MAXROWS], row_of[B7_MAXROWS], keep[B7_MAXROWS], nr, r, k, i, j;
+    if (!(alpha >= 0 && beta >= 0 && isfinite(alpha) && isfinite(beta))) {
+        b7_reason(reason, n, "baumgarte_alpha = %g, baumgarte_beta = %g: must be finite and >= 0", alpha, beta);
+        return B7_ERR_INPUT;
+    }
+    nr = residuals(m, X, Xd, ct, A, phi, vel, foot_of, row_of);
+    for (r = 0; r < nr; r++) rhs[r] = -(alpha * vel[r] + beta * phi[r]);
+    for (r = 0; r < nr && rhs[r] == 0; r++) {}
+    if (r == nr) return B7_OK;   /* on the manifold (or no gains): the core's dynamics unchanged */
+    b7_dynamics_terms(m, X, NULL, D, NULL, NULL);
+    if (!b7_chol9(D, L)) { b7_reason(reason, n, "the inertia matrix is not positive definite"); return B7_ERR_SINGULAR; }
+    for (r = 0; r < nr; r++) { memcpy(Y[r], A[r], sizeof Y[r]); b7_chol9_solve_L(L, Y[r]); }
+    for (r = 0; r < nr; r++)
+        for (k = 0; k < nr; k++) {
+            double s = 0;
+            for (i = 0; i < B7_NX; i++) s += Y[r][i] * Y[k][i];
+            W[r][k] = s;
+        }
+    for (r = 0; r < nr; r++) if (W[r][r] > wmax) wmax = W[r][r];
+    /* Cholesky of W = A D^-1 A^T, a dependent row (redundant contacts) dropped: its multiplier 0 */
+    for (k = 0; k < nr; k++) {
+        double d = W[k][k];
+        for (j = 0; j < k; j++) if (keep[j]) d -= W[k][j] * W[k][j];
+        keep[k] = d > 1e-12 * wmax;
+        if (!keep[k]) { for (r = k; r < nr; r++) W[r][k] = 0; continue; }
+        W[k][k] = sqrt(d);
+        for (r = k + 1; r < nr; r++) {
+            double s = W[r][k];
+            for (j = 0; j < k; j++) if (keep[j]) s -= W[r][j] * W[k][j];
+            W[r][k] = s / W[k][k];
+        }
+    }
+    for (k = 0; k < nr; k++) {
+        double s = rhs[k];
+        if (!keep[k]) { mu[k] = 0; continue; }
+        for (j = 0; j < k; j++) if (keep[j]) s -= W[k][j] * mu[j];
+        mu[k] = s / W[k][k];
+    }
+    for (k = nr - 1; k >= 0; k--) {
+        double s = mu[k];
+        if (!keep[k]) continue;
+        for (j = k + 1; j < nr; j++) if (keep[j]) s -= W[j][k] * mu[j];
+        mu[k] = s / W[k][k];
+    }
+    memset(dx, 0, sizeof dx);
+    for (r = 0; r < nr; r++) for (i = 0; i < B7_NX; i++) dx[i] += mu[r] * Y[r][i];
+    b7_chol9_solve_Lt(L, dx);
+    for (i = 0; i < B7_NX; i++) out->Xdd[i] += dx[i];
+    for (r = 0; r < nr; r++) out->F[3 * foot_of[r] + row_of[r]] += mu[r];
+    return B7_OK;
+}
+
+b7_status b7_forward_dynamics_stabilized(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                         const double Gamma[B7_NU], const b7_contacts *ct, double alpha, double beta,
+                                         b7_fd_result *out, char *reason, size_t n)
+{
+    b7_status st = b7_forward_dynamics(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], out, reason, n);
+    return st != B7_OK ? st : b7_baumgarte_apply(m, X, Xd, ct, alpha, beta, out, reason, n);
+}
+
+void b7_event_thresholds(const b7_model *m, const double X[B7_NX], const b7_contacts *ct, int at_event,
+                         double thr[B7_NCORNERS])
+{
+    double z[B7_NCORNERS];
+    const int active = mask_of(ct->kind);
+    int c;
+    b7_corners(m, X, NULL, z, NULL);
+    for (c = 0; c < B7_NCORNERS; c++) {
+        const int near = !(active & (1 << c)) && z[c] <= B7_TOUCH_TOL;
+        if (at_event) thr[c] = near ? fmin(z[c], 0.0) - B7_TOUCH_TOL : 0;
+        else if (!near) thr[c] = 0;   /* risen clear of the ground: from now on z = 0 itself */
+    }
+}
+
+int b7_event_trigger(const b7_model *m, const b7_contacts *ct, const double g[B7_NCORNERS])
+{
+    const double Ftol = 1e-10 * m->M * m->p.g;   /* select_mode's force tolerance */
+    const int active = mask_of(ct->kind);
+    int c, trigger = 0;
+    for (c = 0; c < B7_NCORNERS; c++)
+        if (g[c] <= ((active & (1 << c)) ? Ftol : B7_TOUCH_TOL)) trigger |= 1 << c;
+    return trigger;
+}

@@ -1,12 +1,20 @@
 /*
- * Interface between the generic FMI 2.0 Co-Simulation wrapper (fmi2_cs.c) and one model.
+ * Interface between the generic FMI 2.0 wrapper and one model. The wrapper is three files:
  *
- * The wrapper owns everything FMI: the state machine (instantiated, initialization mode, step
- * complete, terminated, error), the type, state and value checks of every get/set, logging, and
- * the FMU state (get/set, serialisation). It reads and writes variables through the model's
- * variable table (fmu_var, one row per variable, value at an offset into fmu_model_data) and
- * asks the model only for what is physics: start values, initialisation, a communication step,
- * the outputs and the reaction to changed parameters.
+ *   fmi2_common.c  instantiation, logging, the shared state machine, get/set of variables, the
+ *                  FMU state (get/set, serialisation), fmi2GetDirectionalDerivative (routed to
+ *                  the model's hook)
+ *   fmi2_cs.c      Co-Simulation: fmi2DoStep and the status functions
+ *   fmi2_me.c      Model Exchange: time, continuous states, derivatives, event indicators,
+ *                  event mode and continuous-time mode
+ *
+ * (fmi2_internal.h is what the three share.) The wrapper owns everything FMI: the state machine
+ * (instantiated, initialization mode, then step complete for CS or event mode / continuous-time
+ * mode for ME, terminated, error), the type, state and value checks of every get/set, logging,
+ * and the FMU state. It reads and writes variables through the model's variable table (fmu_var,
+ * one row per variable, value at an offset into fmu_model_data) and asks the model only for what
+ * is physics: start values, initialisation, a communication step (CS), the derivatives, event
+ * indicators and discrete-state updates (ME), the outputs and the reaction to changed parameters.
  *
  * A model supplies fmu_config.h (MODEL_IDENTIFIER, MODEL_GUID, the struct fmu_model_data) and
  * implements the functions declared at the end of this file. C99, no globals: every instance
@@ -56,8 +64,15 @@ typedef struct { const char *type, *name; int value; const char *description; } 
 typedef struct { const char *name, *description; } fmu_enum_type;
 typedef struct { const char *name; int kg, m, s, rad; } fmu_unit;   /* SI base-unit exponents */
 
+/* A continuous state of Model Exchange: indices into vars of the state and of its derivative
+ * (whose XML row gets derivative="index of the state"). The order is the order of the state
+ * vector of fmi2GetContinuousStates / fmi2GetDerivatives. */
+typedef struct { int state, derivative; double nominal; } fmu_state_var;
+
 typedef struct {
     const fmu_var *vars;          int n_vars;
+    const fmu_state_var *states;  int n_states;      /* Model Exchange: the continuous states */
+    int n_event_indicators;
     const fmu_enum_type *enums;   int n_enums;
     const fmu_enum_item *items;   int n_items;
     const fmu_unit *units;        int n_units;
@@ -69,9 +84,11 @@ typedef struct {
 typedef enum {
     FMU_ST_INSTANTIATED = 1 << 0,
     FMU_ST_INITIALIZATION = 1 << 1,
-    FMU_ST_STEP_COMPLETE = 1 << 2,
+    FMU_ST_STEP_COMPLETE = 1 << 2,      /* Co-Simulation, after initialisation */
     FMU_ST_TERMINATED = 1 << 3,
-    FMU_ST_ERROR = 1 << 4
+    FMU_ST_ERROR = 1 << 4,
+    FMU_ST_EVENT_MODE = 1 << 5,         /* Model Exchange */
+    FMU_ST_CONTINUOUS_TIME = 1 << 6     /* Model Exchange */
 } fmu_machine_state;
 
 #define FMU_LOG_CATEGORIES_MAX 16
@@ -80,6 +97,7 @@ typedef struct {
     char *instance_name;
     fmi2CallbackFunctions cb;      /* a copy; allocateMemory/freeMemory replaced by calloc/free if NULL */
     int log_category_on[FMU_LOG_CATEGORIES_MAX];   /* fmi2OK messages of that category are logged */
+    int model_exchange;            /* fmi2Instantiate's fmuType: 1 fmi2ModelExchange, 0 fmi2CoSimulation */
     fmu_machine_state state;
     fmu_machine_state error_from;  /* in the error state: the state the failing call was made in */
     int stop_time_defined;
@@ -115,6 +133,29 @@ fmi2Status fmu_model_exit_initialization(fmu_instance *inst);
 fmi2Status fmu_model_update_outputs(fmu_instance *inst);
 /* One communication step of length h (h > 0 and finite, checked by the wrapper). */
 fmi2Status fmu_model_do_step(fmu_instance *inst, double h);
+
+/* Model Exchange. The continuous states are tables->states (n_states values); the wrapper has
+ * checked the state (event or continuous-time mode), the array sizes and that every value set
+ * is finite. */
+fmi2Status fmu_model_set_time(fmu_instance *inst, double t);
+void fmu_model_get_continuous_states(const fmu_instance *inst, double x[]);
+/* x has passed the wrapper's checks; the model may refuse it (e.g. beyond its limits: return
+ * fmi2Error after logging with fmu_log, states kept). */
+fmi2Status fmu_model_set_continuous_states(fmu_instance *inst, const double x[]);
+fmi2Status fmu_model_get_derivatives(fmu_instance *inst, double dx[]);
+fmi2Status fmu_model_get_event_indicators(fmu_instance *inst, double z[]);
+/* fmi2EnterEventMode (a new event instant begins) */
+fmi2Status fmu_model_enter_event_mode(fmu_instance *inst);
+/* One iteration of the event instant: the model fills the event info (the wrapper zeroed it). */
+fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info);
+fmi2Status fmu_model_completed_integrator_step(fmu_instance *inst, int *enter_event_mode);
+
+/* fmi2GetDirectionalDerivative (both interfaces), after the wrapper's checks of the state and of
+ * the arrays: the model returns fmi2OK with dvUnknown filled, or fmi2Error with the reason in why
+ * (e.g. "not provided" while providesDirectionalDerivative is false). */
+fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueReference vUnknown_ref[],
+                                            size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                            const fmi2Real dvKnown[], fmi2Real dvUnknown[], char *why, size_t n);
 /* An FMU state entering an instance (fmi2SetFMUstate, fmi2DeSerializeFMUstate), every variable of
  * which has passed the setters' checks (finite, named values, min/max, fmu_model_check_value):
  * inst is a scratch instance holding the candidate (its data and machine state). The model checks

@@ -113,9 +113,28 @@ static int check(const fmu_tables *t)
     return bad;
 }
 
-/* 1-based ScalarVariable indices of the knowns an unknown depends on */
-static void dependencies(FILE *f, const fmu_tables *t, const fmu_var *u, int initial)
+/* Is vars[i] a continuous state of Model Exchange? Of which derivative (-1: none)? */
+static int is_state(const fmu_tables *t, int i)
 {
+    int k;
+    for (k = 0; k < t->n_states; k++) if (t->states[k].state == i) return 1;
+    return 0;
+}
+
+static int state_of_derivative(const fmu_tables *t, int i)
+{
+    int k;
+    for (k = 0; k < t->n_states; k++) if (t->states[k].derivative == i) return t->states[k].state;
+    return -1;
+}
+
+/* 1-based ScalarVariable indices of the knowns an unknown (vars[iu]) depends on. Outputs and
+ * derivatives: the inputs (deps INPUTS) and the continuous states (a state itself: only itself);
+ * initial unknowns: the inputs (deps INPUTS), the parameters of deps MODEL and the states' start
+ * values. */
+static void dependencies(FILE *f, const fmu_tables *t, int iu, int initial)
+{
+    const fmu_var *u = &t->vars[iu];
     int i, n = 0;
     fputs(" dependencies=\"", f);
     for (i = 0; i < t->n_vars; i++) {
@@ -124,6 +143,7 @@ static void dependencies(FILE *f, const fmu_tables *t, const fmu_var *u, int ini
         if (v->causality == FMU_INPUT) dep = u->deps == FMU_DEP_INPUTS;
         else if (initial && v->causality == FMU_PARAMETER) dep = v->deps == FMU_DEP_MODEL;
         else if (initial && v->causality == FMU_OUTPUT && v->initial == FMU_EXACT) dep = 1;   /* the states */
+        else if (!initial && is_state(t, i)) dep = is_state(t, iu) ? i == iu : 1;
         if (dep) fprintf(f, "%s%d", n++ ? " " : "", i + 1);
     }
     fputc('"', f);
@@ -132,6 +152,15 @@ static void dependencies(FILE *f, const fmu_tables *t, const fmu_var *u, int ini
         for (i = 0; i < n; i++) fprintf(f, "%sdependent", i ? " " : "");
         fputc('"', f);
     }
+}
+
+static void source_files(FILE *f, int argc, char **argv)
+{
+    int i;
+    if (argc <= 1) return;
+    fputs("    <SourceFiles>\n", f);
+    for (i = 1; i < argc; i++) { fputs("      <File", f); attr(f, "name", argv[i]); fputs("/>\n", f); }
+    fputs("    </SourceFiles>\n", f);
 }
 
 int main(int argc, char **argv)
@@ -151,7 +180,15 @@ int main(int argc, char **argv)
     attr(f, "description", MODEL_DESCRIPTION);
     attr(f, "version", MODEL_VERSION);
     attr(f, "generationTool", "biped7 fmu_src/build_fmu.py (gen_model_description.c)");
-    fputs(" variableNamingConvention=\"flat\" numberOfEventIndicators=\"0\">\n", f);
+    fprintf(f, " variableNamingConvention=\"flat\" numberOfEventIndicators=\"%d\">\n", t->n_event_indicators);
+
+    fputs("  <ModelExchange", f);
+    attr(f, "modelIdentifier", MODEL_IDENTIFIER);
+    fputs(" needsExecutionTool=\"false\" completedIntegratorStepNotNeeded=\"false\""
+          " canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\""
+          " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\">\n", f);
+    source_files(f, argc, argv);
+    fputs("  </ModelExchange>\n", f);
 
     fputs("  <CoSimulation", f);
     attr(f, "modelIdentifier", MODEL_IDENTIFIER);
@@ -159,11 +196,7 @@ int main(int argc, char **argv)
           " canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\""
           " canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\""
           " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\">\n", f);
-    if (argc > 1) {
-        fputs("    <SourceFiles>\n", f);
-        for (i = 1; i < argc; i++) { fputs("      <File", f); attr(f, "name", argv[i]); fputs("/>\n", f); }
-        fputs("    </SourceFiles>\n", f);
-    }
+    source_files(f, argc, argv);
     fputs("  </CoSimulation>\n", f);
 
     fputs("  <UnitDefinitions>\n", f);
@@ -238,6 +271,7 @@ int main(int argc, char **argv)
             if (isfinite(v->min)) attr_real(f, "min", v->min);
             if (isfinite(v->max)) attr_real(f, "max", v->max);
             if (has_start(v)) attr_real(f, "start", *(const double *)where);
+            if (state_of_derivative(t, i) >= 0) fprintf(f, " derivative=\"%d\"", state_of_derivative(t, i) + 1);
             break;
         case FMU_INTEGER:
             fputs("<Integer", f);
@@ -263,15 +297,22 @@ int main(int argc, char **argv)
     for (i = 0; i < t->n_vars; i++) {
         if (t->vars[i].causality != FMU_OUTPUT) continue;
         fprintf(f, "      <Unknown index=\"%d\"", i + 1);
-        dependencies(f, t, &t->vars[i], 0);
+        dependencies(f, t, i, 0);
         fprintf(f, "/> <!-- %s -->\n", t->vars[i].name);
     }
-    fputs("    </Outputs>\n    <InitialUnknowns>\n", f);
+    fputs("    </Outputs>\n    <Derivatives>\n", f);
+    for (j = 0; j < t->n_states; j++) {
+        const int k = t->states[j].derivative;
+        fprintf(f, "      <Unknown index=\"%d\"", k + 1);
+        dependencies(f, t, k, 0);
+        fprintf(f, "/> <!-- der(%s) = %s -->\n", t->vars[t->states[j].state].name, t->vars[k].name);
+    }
+    fputs("    </Derivatives>\n    <InitialUnknowns>\n", f);
     for (i = 0; i < t->n_vars; i++) {
         const fmu_var *v = &t->vars[i];
         if (v->causality != FMU_OUTPUT || (v->initial != FMU_CALCULATED && v->initial != FMU_APPROX)) continue;
         fprintf(f, "      <Unknown index=\"%d\"", i + 1);
-        dependencies(f, t, v, 1);
+        dependencies(f, t, i, 1);
         fprintf(f, "/> <!-- %s -->\n", v->name);
     }
     fputs("    </InitialUnknowns>\n  </ModelStructure>\n</fmiModelDescription>\n", f);

@@ -14,7 +14,7 @@
  *
  * A watchdog (alarm) ends a run that hangs: any single call above CALL_LIMIT s is a failure.
  * Build: cc -std=c99 -I fmu_src -I fmu_src/core -I fmu_src/fmi -I <guid dir> -I <fmi headers>
- *        tests/c/drive_fmu.c fmu_src/core/[all .c] fmu_src/fmi/fmi2_cs.c fmu_src/biped7_fmu.c -lm -lpthread
+ *        tests/c/drive_fmu.c fmu_src/core/[all .c] fmu_src/fmi/fmi2_common.c fmu_src/fmi/fmi2_cs.c fmu_src/fmi/fmi2_me.c fmu_src/biped7_fmu.c -lm -lpthread
  */
 #define _POSIX_C_SOURCE 200809L
 #include "fmu_model.h"
@@ -29,7 +29,10 @@
 #include <time.h>
 #include <unistd.h>
 
-#define CALL_LIMIT 5.0   /* s: no single FMI call may take longer (the watchdog's unit) */
+/* s: no single FMI call may take longer (the watchdog's unit); times BIPED7_DRIVE_SLOWDOWN (an
+ * instrumented run, valgrind: ~50) */
+static double call_limit_scale = 1.0;
+#define CALL_LIMIT (5.0 * call_limit_scale)
 
 static int n_fail;
 #define CHECK(cond, ...)                                                              \
@@ -295,10 +298,11 @@ static void scenario(void)
         expect_error(&A, fmi2DeSerializeFMUstate(A.c, junk, sizeof junk, &st), "bytes", "short blob");
         expect_error(&A, fmi2DeSerializeFMUstate(A.c, NULL, 10, &st), "NULL", "NULL blob");
         expect_error(&A, fmi2ExitInitializationMode(A.c), "not allowed", "exit before enter");
-        expect_error(&A, fmi2GetDirectionalDerivative(A.c, NULL, 0, NULL, 0, NULL, NULL), "not provided", "directional derivative");
+        expect_error(&A, fmi2GetDirectionalDerivative(A.c, NULL, 0, NULL, 0, NULL, NULL), "not allowed in state instantiated",
+                     "directional derivative before initialisation");
         CHECK(fmi2DoStep(NULL, 0, 1e-3, fmi2True) == fmi2Error, "NULL component");
         CHECK(fmi2Instantiate("X", fmi2CoSimulation, "{wrong}", "", &A.cb, 0, 0) == NULL, "wrong GUID instantiated");
-        CHECK(fmi2Instantiate("X", fmi2ModelExchange, MODEL_GUID, "", &A.cb, 0, 0) == NULL, "ME instantiated");
+        CHECK(fmi2Instantiate("X", (fmi2Type)7, MODEL_GUID, "", &A.cb, 0, 0) == NULL, "unknown fmuType instantiated");
         CHECK(fmi2Instantiate(NULL, fmi2CoSimulation, MODEL_GUID, "", &A.cb, 0, 0) == NULL, "NULL name instantiated");
         CHECK(start(&A, 2, 1, 1) == fmi2OK, "start");
         expect_error(&A, fmi2DoStep(A.c, t_of(&A), 0.0, fmi2True), "communicationStepSize", "h = 0");
@@ -744,6 +748,8 @@ int main(int argc, char **argv)
     const char *mode = argc > 1 ? argv[1] : "scenario";
     const uint64_t seed = argc > 2 ? strtoull(argv[2], NULL, 10) : 1;
     const double seconds = argc > 3 ? atof(argv[3]) : 5;
+    if (getenv("BIPED7_DRIVE_SLOWDOWN") && atof(getenv("BIPED7_DRIVE_SLOWDOWN")) >= 1)
+        call_limit_scale = atof(getenv("BIPED7_DRIVE_SLOWDOWN"));
     signal(SIGALRM, on_alarm);
     if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); }
     else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); fuzz(seed, seconds); }
