@@ -322,7 +322,9 @@ static fmi2Status update_outputs(fmu_instance *inst, char *why, size_t n)
         if (start_sim(inst, &s, why, n) != fmi2OK) return fmi2Error;
         status = outputs_at(inst, &s, 0, why, n);
     } else {
-        status = outputs_at(inst, &d->sim, 1, why, n);
+        /* ME in continuous-time mode: the solver's trial states are not logged (warnings of redundant
+         * contacts or friction come from fmi2CompletedIntegratorStep, at the accepted states) */
+        status = outputs_at(inst, &d->sim, inst->state != FMU_ST_CONTINUOUS_TIME, why, n);
     }
     if (status <= fmi2Warning) d->outputs_stale = 0;
     return status;
@@ -668,9 +670,16 @@ fmi2Status fmu_model_enter_event_mode(fmu_instance *inst)
 fmi2Status fmu_model_completed_integrator_step(fmu_instance *inst, int *enter_event_mode)
 {
     fmu_model_data *d = &inst->data;
+    char why[2 * B7_REASON_LEN];
+    fmi2Status status;
     *enter_event_mode = 0;
+    if (!need_initialized(inst, "fmi2CompletedIntegratorStep")) return fmi2Error;
     if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, &d->sim.ct, 0, d->ev_thr);
-    return fmi2OK;
+    /* the accepted state: its warnings (redundant contacts, friction) logged once per stretch, as CS does */
+    status = outputs_at(inst, &d->sim, 1, why, sizeof why);
+    if (status > fmi2Warning) return fail(inst, "fmi2CompletedIntegratorStep at t = %s: %s", shortest_num(d->sim.t).s, why);
+    d->outputs_stale = 0;
+    return status;
 }
 
 fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info)

@@ -137,15 +137,16 @@ def test_baumgarte_holds_the_drift_of_a_long_cvode_run():
 
 
 # ---- against Co-Simulation --------------------------------------------------------------------
-def _cs_and_me(stop, start_values, solver="CVode", step=None, **kw):
+def _cs_and_me(stop, start_values, solver="CVode", interval=1e-3, **kw):
+    """CS and ME runs sampled every interval (fmpy's ME Euler takes one step per output interval)."""
     from fmpy import simulate_fmu
 
     out = S.X_NAMES + S.XD_NAMES
-    cs = simulate_fmu(str(S.fmu_path()), fmi_type="CoSimulation", stop_time=stop, output_interval=1e-3,
+    cs = simulate_fmu(str(S.fmu_path()), fmi_type="CoSimulation", stop_time=stop, output_interval=interval,
                       output=out, start_values=start_values, **kw)
     me = simulate_fmu(str(S.fmu_path()), fmi_type="ModelExchange", solver=solver, stop_time=stop,
-                      relative_tolerance=1e-11 if solver == "CVode" else None, step_size=step,
-                      output_interval=1e-3, output=out, start_values=start_values, **kw)
+                      relative_tolerance=1e-11 if solver == "CVode" else None, step_size=interval,
+                      output_interval=interval, output=out, start_values=start_values, **kw)
     return cs, me
 
 
@@ -158,12 +159,20 @@ def test_cvode_equals_cs_on_the_pushed_default_stand():
     assert np.max(np.abs(states(cs)[:, 6] - states(cs)[0, 6])) > 1e-2     # it did move
 
 
-def test_euler_keeps_the_stand_at_rest_as_cs_does():
+def test_euler_keeps_the_stand_at_rest_and_converges_to_cs_at_first_order():
     """fmpy's explicit Euler on the stand held by its equilibrium torques: the derivatives are zero
-    there (Baumgarte terms included), so Euler keeps the state, as CS does."""
-    cs, me = _cs_and_me(0.5, stand_torques(), solver="Euler", step=1e-4)
+    there (Baumgarte terms included), so Euler keeps the state, as CS does. Pushed, Euler converges
+    to the CS result at first order: halving the step halves the error."""
+    cs, me = _cs_and_me(0.5, stand_torques(), solver="Euler", interval=1e-3)
     assert np.max(np.abs(states(cs) - states(me))) < 1e-9
     assert np.max(np.abs(states(me) - states(me)[0])) < 1e-9
+    errs = []
+    for h in (2e-4, 1e-4):
+        cs, me = _cs_and_me(0.1, dict(stand_torques(), dq6=0.3), solver="Euler", interval=h)
+        errs.append(np.max(np.abs(states(cs) - states(me))))
+    print(f"Euler: max |ME - CS| {errs[0]:.2e} (h = 2e-4), {errs[1]:.2e} (h = 1e-4)")
+    assert errs[1] < 1e-3
+    assert 1.7 < errs[0] / errs[1] < 2.3
 
 
 def test_one_foot_push_with_the_lqr_equals_cs():
