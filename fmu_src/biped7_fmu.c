@@ -808,7 +808,8 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
     d->m = m;
     if (b7_state_check(d->sim.X, d->sim.Xd, reason, sizeof reason) != B7_OK) { snprintf(why, n, "%s", reason); return 0; }
     for (f = 0; f < 2; f++) {
-        if ((int)d->sim.ct.kind[f] != d->contact[f]) {
+        /* contact_auto: contact_left/right are only the initial modes, the mode is the model's */
+        if (!d->o.contact_auto && (int)d->sim.ct.kind[f] != d->contact[f]) {
             snprintf(why, n, "the integrator's %s contact %s differs from contact_%s = %s", f ? "right" : "left",
                      kind_name((int)d->sim.ct.kind[f]), f ? "right" : "left", kind_name(d->contact[f]));
             return 0;

@@ -179,3 +179,20 @@ def test_fmu_state_in_model_exchange():
     cs.free()
     refused(me, lambda: me.fmu.deSerializeFMUstate(cs_blob), "fmi2DeSerializeFMUstate", "Model Exchange instance")
     me.free()
+
+
+@pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
+def test_fmu_state_of_a_contact_auto_run_whose_mode_left_its_initial_one(interface):
+    """contact_auto: contact_left/right are only the initial modes; a saved state whose mode differs
+    from them (here: contacts none given, the feet on the ground at rest: the model puts them flat)
+    restores, serialised or not."""
+    inst = S.Slave() if interface == "CoSimulation" else M.ME()
+    inst.start(contact_left="none", contact_right="none", contact_auto=True)
+    assert (inst.get("mode_left"), inst.get("mode_right")) == (1, 1)
+    st = inst.fmu.getFMUstate()
+    blob = inst.fmu.serializeFMUstate(st)
+    inst.fmu.setFMUstate(st)
+    inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
+    assert (inst.get("mode_left"), inst.get("mode_right")) == (1, 1)
+    assert not [m for (_, s, _, m) in inst.log if s >= 3]
+    inst.free()

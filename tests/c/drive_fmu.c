@@ -96,6 +96,7 @@ static const fmu_var *var(const char *name)
 
 static fmi2Status set_r(inst_t *I, const char *n, double v) { fmi2ValueReference r = var(n)->vr; return fmi2SetReal(I->c, &r, 1, &v); }
 static fmi2Status set_i(inst_t *I, const char *n, int v) { fmi2ValueReference r = var(n)->vr; return fmi2SetInteger(I->c, &r, 1, &v); }
+static fmi2Status set_b(inst_t *I, const char *n, int v) { fmi2ValueReference r = var(n)->vr; fmi2Boolean b = v != 0; return fmi2SetBoolean(I->c, &r, 1, &b); }
 static double get_r(inst_t *I, const char *n)
 {
     fmi2ValueReference r = var(n)->vr;
@@ -207,6 +208,92 @@ static void serialize_roundtrip(inst_t *A, inst_t *B, const char *what)
     fmi2FreeFMUstate(B->c, &st2);
     CHECK(st == NULL && st2 == NULL, "%s: free state", what);
     free(buf);
+}
+
+/* Model Exchange: every mode, both knees, with and without contact_auto, driven by explicit Euler
+ * with the FMU's events: the calls of fmi2_me.c and their model hooks under the sanitizers. */
+static void me_scenario(void)
+{
+    int knee, left, right, aut, n_runs = 0, n_events = 0;
+    for (knee = 1; knee <= 2; knee++)
+        for (aut = 0; aut <= 1; aut++)
+            for (left = 0; left <= 3; left++)
+                for (right = 0; right <= 3; right++) {
+                    inst_t A;
+                    double x[18], dx[18], z[4], z0[4], nan18[18];
+                    fmi2EventInfo ev;
+                    fmi2Boolean enter = 0, term = 0;
+                    fmi2FMUstate st = NULL, st2 = NULL;
+                    fmi2Byte *buf;
+                    size_t size = 0;
+                    int k, i, it, ok = 1;
+                    char what[96];
+                    snprintf(what, sizeof what, "ME knee %d auto %d mode (%d, %d)", knee, aut, left, right);
+                    memset(&A, 0, sizeof A);
+                    A.cb.logger = logger;
+                    A.cb.allocateMemory = alloc_;
+                    A.cb.freeMemory = free;
+                    A.cb.componentEnvironment = &A.log;
+                    A.c = fmi2Instantiate("me", fmi2ModelExchange, MODEL_GUID, "", &A.cb, fmi2False, fmi2False);
+                    CHECK(A.c != NULL, "%s: instantiate", what);
+                    if (!A.c) continue;
+                    set_b(&A, "contact_auto", aut);
+                    if (start(&A, knee, left, right) > fmi2Warning) { drop(&A); continue; }
+                    for (it = 0; it < 10; it++) {
+                        CHECK(fmi2NewDiscreteStates(A.c, &ev) <= fmi2Warning, "%s: initial event iteration: %s", what, A.log.last);
+                        if (!ev.newDiscreteStatesNeeded) break;
+                    }
+                    CHECK(fmi2EnterContinuousTimeMode(A.c) == fmi2OK, "%s: continuous-time mode", what);
+                    CHECK(fmi2GetEventIndicators(A.c, z0, 4) == fmi2OK, "%s: indicators", what);
+                    for (k = 0; k < 200 && ok; k++) {
+                        const double t = 1e-4 * k;
+                        for (i = 0; i < 6; i++) set_r(&A, GAMMA[i], 2.0 * sin(7.0 * t + i) * (i % 2 ? 1 : -1));
+                        ok = fmi2GetContinuousStates(A.c, x, 18) == fmi2OK && fmi2GetDerivatives(A.c, dx, 18) <= fmi2Warning;
+                        if (!ok) break;   /* a singular mode: reported, not a crash */
+                        for (i = 0; i < 18; i++) x[i] += 1e-4 * dx[i];
+                        ok = fmi2SetTime(A.c, t + 1e-4) == fmi2OK && fmi2SetContinuousStates(A.c, x, 18) == fmi2OK &&
+                             fmi2GetEventIndicators(A.c, z, 4) <= fmi2Warning &&
+                             fmi2CompletedIntegratorStep(A.c, fmi2True, &enter, &term) <= fmi2Warning;
+                        if (!ok) break;
+                        for (i = 0; i < 4; i++)
+                            if ((z[i] > 0) != (z0[i] > 0)) enter = 1;
+                        if (enter) {
+                            n_events++;
+                            ok = fmi2EnterEventMode(A.c) == fmi2OK;
+                            for (it = 0; ok && it < 10; it++) {
+                                ok = fmi2NewDiscreteStates(A.c, &ev) <= fmi2Warning;
+                                if (!ev.newDiscreteStatesNeeded) break;
+                            }
+                            ok = ok && fmi2EnterContinuousTimeMode(A.c) == fmi2OK;
+                            ok = ok && fmi2GetEventIndicators(A.c, z, 4) <= fmi2Warning;
+                        }
+                        memcpy(z0, z, sizeof z0);
+                    }
+                    if (!ok) { drop(&A); continue; }
+                    n_runs++;
+                    read_all(&A, NULL);
+                    for (i = 0; i < 18; i++) nan18[i] = x[i];
+                    nan18[k % 18] = NAN;
+                    CHECK(fmi2SetContinuousStates(A.c, nan18, 18) == fmi2Error && strstr(A.log.last, XN[k % 18]),
+                          "%s: NaN state: %s", what, A.log.last);
+                    fmi2Reset(A.c);
+                    set_b(&A, "contact_auto", aut);
+                    CHECK(start(&A, knee, left, right) <= fmi2Warning, "%s: restart", what);
+                    CHECK(fmi2GetFMUstate(A.c, &st) == fmi2OK, "%s: get state", what);
+                    CHECK(fmi2SerializedFMUstateSize(A.c, st, &size) == fmi2OK, "%s: size", what);
+                    buf = (fmi2Byte *)malloc(size);
+                    CHECK(fmi2SerializeFMUstate(A.c, st, buf, size) == fmi2OK, "%s: serialize", what);
+                    CHECK(fmi2DeSerializeFMUstate(A.c, buf, size, &st2) == fmi2OK, "%s: deserialize: %s", what, A.log.last);
+                    CHECK(fmi2SetFMUstate(A.c, st2) == fmi2OK, "%s: set state: %s", what, A.log.last);
+                    CHECK(fmi2DoStep(A.c, 0, 1e-3, fmi2True) == fmi2Error, "%s: doStep on ME accepted", what);
+                    fmi2Reset(A.c);
+                    fmi2FreeFMUstate(A.c, &st);
+                    fmi2FreeFMUstate(A.c, &st2);
+                    free(buf);
+                    drop(&A);
+                }
+    printf("me scenario: %d of 64 runs integrated (explicit Euler, 20 ms), %d event instants\n", n_runs, n_events);
+    CHECK(n_runs >= 40, "only %d ME runs could be integrated", n_runs);
 }
 
 static void scenario(void)
@@ -751,7 +838,7 @@ int main(int argc, char **argv)
     if (getenv("BIPED7_DRIVE_SLOWDOWN") && atof(getenv("BIPED7_DRIVE_SLOWDOWN")) >= 1)
         call_limit_scale = atof(getenv("BIPED7_DRIVE_SLOWDOWN"));
     signal(SIGALRM, on_alarm);
-    if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); }
+    if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); me_scenario(); }
     else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); fuzz(seed, seconds); }
     else if (strcmp(mode, "random") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); random_calls(seed, seconds); }
     else if (strcmp(mode, "threads") == 0) { alarm(300); threads(); }
