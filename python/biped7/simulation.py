@@ -100,8 +100,10 @@ def events_from_log(log):
     array of :data:`EVENT_DTYPE`: time (s), foot ('left'/'right'), corner ('heel'/'toe'), what
     ('touchdown', 'lift-off', 'roll-over'), impulse (the corner's normal impulse, N.s; 0 when the
     corner comes down at rest or leaves), mode_before/mode_after of that foot, and the kinetic energy
-    (J) just before and after. One row per corner that changed (both corners of a foot landing flat
-    together: two rows with the same time)."""
+    (J) of the whole robot just before and after the event instant. One row per corner that changed
+    (both corners of a foot landing flat together: two rows with the same time); the rows of one
+    instant share its kinetic energies, so a lift-off row shows the loss of the touchdown impact that
+    happened at the same instant (e.g. the swing heel striking as the rear foot leaves)."""
     rows = []
     for _, category, message in log:
         if category != "logEvents":
