@@ -187,9 +187,11 @@ static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32
 
 typedef struct { double k1[NY], k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], k7[NY], y5[NY], F7[B7_MAXROWS]; } dp_work;
 
-/* One Dormand-Prince step of size h from y: the stages, y5 and the scaled error norm. */
+/* One Dormand-Prince step of size h from y: the stages, y5 and the scaled error norm. k1_ready:
+ * K->k1 already holds the derivative at y (a retry after a rejection, or the last accepted step's k7
+ * when nothing moved its end state: DOPRI5's first-same-as-last stage), so it is not evaluated again. */
 static b7_status dp_attempt(const b7_model *m, b7_sim *w, const double *y, double h, double tol,
-                            dp_work *K, double *err_out, char *reason, size_t n)
+                            dp_work *K, int k1_ready, double *err_out, char *reason, size_t n)
 {
     double yt[NY], err = 0;
     int i;
@@ -200,8 +202,10 @@ static b7_status dp_attempt(const b7_model *m, b7_sim *w, const double *y, doubl
         if ((st = deriv(m, w, yt, K->k, NULL, reason, n)) != B7_OK) return st; \
         w->n_eval++; \
     } while (0)
-    if ((st = deriv(m, w, y, K->k1, NULL, reason, n)) != B7_OK) return st;
-    w->n_eval++;
+    if (!k1_ready) {
+        if ((st = deriv(m, w, y, K->k1, NULL, reason, n)) != B7_OK) return st;
+        w->n_eval++;
+    }
     STAGE(k2, a21 * K->k1[i]);
     STAGE(k3, a31 * K->k1[i] + a32 * K->k2[i]);
     STAGE(k4, a41 * K->k1[i] + a42 * K->k2[i] + a43 * K->k3[i]);
@@ -275,6 +279,11 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
     double y[NY], h, hprop, g0[B7_NCORNERS];
     long guard = 0;
     int i, n_events = 0, n_close = 0;
+    /* what K.k1 holds for the next attempt: 0 nothing (evaluate it), 1 the derivative at y (after a
+     * rejection y did not move), 2 K.k7 is it (the accepted step's end state was not changed by a
+     * projection or an event: copy it). The torques and the mode are fixed between events, so the
+     * reuse is exact: the results are bit-identical, with one evaluation less per step. */
+    int k1_state = 0;
     double last_t = -INFINITY;
     dp_work K;
     b7_status st = b7_sim_options_check(o, reason, n);
@@ -330,7 +339,9 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                       b7_contact_name(w.ct.kind[1]));
             return B7_ERR_STEP;
         }
-        if ((st = dp_attempt(m, &w, y, h, tol, &K, &err, reason, n)) != B7_OK) goto fail;
+        if (k1_state == 2) memcpy(K.k1, K.k7, sizeof K.k1);
+        if ((st = dp_attempt(m, &w, y, h, tol, &K, k1_state != 0, &err, reason, n)) != B7_OK) goto fail;
+        k1_state = 0;
         if (!isfinite(err)) {
             b7_reason(reason, n, "the state became non-finite at t = %s in mode (left %s, right %s)",
                       shortest_num(w.t).s, b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]));
@@ -454,6 +465,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                         if (tiny || h <= 4 * hmin) goto fail;
                         w.n_rejected++;
                         hprop = 0.25 * h;
+                        k1_state = 1;   /* y is where it was */
                         continue;
                     }
                 }
@@ -463,6 +475,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
             }
             memcpy(y, w.X, sizeof w.X);
             memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
+            if (memcmp(y, K.y5, sizeof y) == 0) k1_state = 2;
             w.n_steps++;
             if (!tiny) {
                 /* a last step shortened to land on t_end does not shrink the proposal */
@@ -473,6 +486,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         } else {
             w.n_rejected++;
             hprop = h * fmax(0.2, 0.9 * pow(err, -0.2));
+            k1_state = 1;
         }
     }
     if (autoc) {
