@@ -300,6 +300,41 @@ void b7_struct_sizes(size_t sizes[9]);
 /* X (and Xd if not NULL) finite and within the limits above; the reason names the coordinate. */
 b7_status b7_state_check(const double X[B7_NX], const double *Xd, char *reason, size_t reason_len);
 
+
+/* ---- exact derivatives (biped7_derivatives.c) ------------------------------------------- */
+/* Exact to round-off, no finite differences: the term functions are polynomials in the trigonometry
+ * (see the file comment), differentiated by an exact central stencil along the chain-rule line, and
+ * the KKT system of the mode differentiated analytically. Bad input (NaN, bad mode) is named.
+ * Directional derivative of the constrained forward dynamics of mode (left, right) at (X, Xd, Gamma)
+ * along (dX, dXd, dGamma): dXdd (9) and dF (6, layout of b7_fd_result.F); NULL outputs skipped.
+ * Redundant contacts: dXdd unique; dF the minimum-norm solution of the differentiated KKT system. */
+b7_status b7_forward_dynamics_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                  const double Gamma[B7_NU], b7_contact left, b7_contact right,
+                                  const double dX[B7_NX], const double dXd[B7_NX], const double dGamma[B7_NU],
+                                  double dXdd[B7_NX], double dF[B7_MAXROWS], char *reason, size_t reason_len);
+/* Full Jacobians, row-major: dXdd_dX, dXdd_dXd (9x9), dXdd_dGamma (9x6), dF_dX, dF_dXd (6x9),
+ * dF_dGamma (6x6); NULL skipped. One factorisation serves every column. */
+b7_status b7_forward_dynamics_jac(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                  const double Gamma[B7_NU], b7_contact left, b7_contact right,
+                                  double *dXdd_dX, double *dXdd_dXd, double *dXdd_dGamma,
+                                  double *dF_dX, double *dF_dXd, double *dF_dGamma,
+                                  char *reason, size_t reason_len);
+/* Directional derivatives of D, H, Q along (dX, dXd) by the central stencil of npoints (2, 4, 6 or 8;
+ * exact for polynomials of degree <= npoints: 6 is what the functions above use; the others let a
+ * test check the degree claim). NULL outputs skipped. */
+b7_status b7_dynamics_terms_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                const double dX[B7_NX], const double dXd[B7_NX], int npoints,
+                                double dD[B7_NX * B7_NX], double dH[B7_NX], double dQ[B7_NX],
+                                char *reason, size_t reason_len);
+/* Directional derivatives of b7_contact_rows' A, adot, c (Xd, dXd may be NULL: zero). Returns the rows. */
+int b7_contact_rows_dir(const b7_model *m, int foot, b7_contact kind, const double X[B7_NX],
+                        const double Xd[B7_NX], const double dX[B7_NX], const double dXd[B7_NX],
+                        double *dA, double *dadot, double *dc);
+/* Directional derivative of every field of b7_kinematics_eval along (dX, dXd), written into dk. */
+b7_status b7_kinematics_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                            const double dX[B7_NX], const double dXd[B7_NX], b7_kinematics *dk,
+                            char *reason, size_t reason_len);
+
 #ifdef __cplusplus
 }
 #endif

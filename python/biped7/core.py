@@ -167,6 +167,13 @@ def _load():
         "b7_corner_forces": (None, [P(_Model), dp, C.c_int, C.c_int, dp, dp]),
         "b7_event_indicators": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), dp, R, sz]),
         "b7_contact_resolve": (C.c_int, [P(_Model), C.c_double, dp, dp, dp, P(_Contacts), C.c_int, P(_Event), R, sz]),
+        # exact derivatives (biped7_derivatives.c)
+        "b7_forward_dynamics_dir": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, C.c_int, dp, dp, dp, dp, dp, R, sz]),
+        "b7_forward_dynamics_jac": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, C.c_int, dp, dp, dp, dp, dp, dp,
+                                              R, sz]),
+        "b7_dynamics_terms_dir": (C.c_int, [P(_Model), dp, dp, dp, dp, C.c_int, dp, dp, dp, R, sz]),
+        "b7_contact_rows_dir": (C.c_int, [P(_Model), C.c_int, C.c_int, dp, dp, dp, dp, dp, dp, dp]),
+        "b7_kinematics_dir": (C.c_int, [P(_Model), dp, dp, dp, dp, P(_Kinematics), R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -417,6 +424,59 @@ class Core:
                   contact_auto=False, event_tolerance=None, Gamma=None):
         """A Simulator (the FMU's integrator, without FMI) started at (X, Xd)."""
         return Simulator(self, X, Xd, left, right, t0, tolerance, max_step, contact_auto, event_tolerance, Gamma)
+
+    # ---- exact derivatives (biped7_derivatives.c): analytic, to round-off, no finite differences ----
+
+    def forward_dynamics_dir(self, X, Xd, Gamma, left, right, dX, dXd, dGamma):
+        """Directional derivative of forward_dynamics along (dX, dXd, dGamma): (dXdd (9), dF (6)).
+        Redundant contacts: dXdd is unique, dF the minimum-norm solution of the differentiated
+        KKT system."""
+        a = [_vec(v, n, name).copy() for v, n, name in ((X, NX, "X"), (Xd, NX, "Xd"), (Gamma, NU, "Gamma"),
+                                                          (dX, NX, "dX"), (dXd, NX, "dXd"), (dGamma, NU, "dGamma"))]
+        dXdd, dF = np.zeros(NX), np.zeros(MAXROWS)
+        self._call(self._lib.b7_forward_dynamics_dir, _ptr(a[0]), _ptr(a[1]), _ptr(a[2]),
+                   _kind(left, "contact_left"), _kind(right, "contact_right"), _ptr(a[3]), _ptr(a[4]),
+                   _ptr(a[5]), _ptr(dXdd), _ptr(dF))
+        return dXdd, dF
+
+    def forward_dynamics_jac(self, X, Xd, Gamma, left="none", right="none"):
+        """Exact Jacobians of forward_dynamics as a dict: 'Xdd_X', 'Xdd_Xd' (9x9), 'Xdd_Gamma' (9x6),
+        'F_X', 'F_Xd' (6x9), 'F_Gamma' (6x6)."""
+        a = [_vec(v, n, name).copy() for v, n, name in ((X, NX, "X"), (Xd, NX, "Xd"), (Gamma, NU, "Gamma"))]
+        out = {"Xdd_X": np.zeros((NX, NX)), "Xdd_Xd": np.zeros((NX, NX)), "Xdd_Gamma": np.zeros((NX, NU)),
+               "F_X": np.zeros((MAXROWS, NX)), "F_Xd": np.zeros((MAXROWS, NX)),
+               "F_Gamma": np.zeros((MAXROWS, NU))}
+        self._call(self._lib.b7_forward_dynamics_jac, _ptr(a[0]), _ptr(a[1]), _ptr(a[2]),
+                   _kind(left, "contact_left"), _kind(right, "contact_right"),
+                   *(_ptr(out[k]) for k in ("Xdd_X", "Xdd_Xd", "Xdd_Gamma", "F_X", "F_Xd", "F_Gamma")))
+        return out
+
+    def dynamics_terms_dir(self, X, Xd, dX, dXd, npoints=6):
+        """Directional derivatives (dD (9x9), dH (9), dQ (9)) along (dX, dXd), by the exact central
+        stencil of npoints (2, 4, 6, 8) along the chain-rule line of the trigonometry."""
+        a = [_vec(v, NX, name).copy() for v, name in ((X, "X"), (Xd, "Xd"), (dX, "dX"), (dXd, "dXd"))]
+        dD, dH, dQ = np.zeros((NX, NX)), np.zeros(NX), np.zeros(NX)
+        self._call(self._lib.b7_dynamics_terms_dir, *(_ptr(v) for v in a), int(npoints), _ptr(dD), _ptr(dH),
+                   _ptr(dQ))
+        return dD, dH, dQ
+
+    def contact_rows_dir(self, foot, kind, X, Xd, dX, dXd):
+        """Directional derivatives (dA, dadot, dc) of contact_rows along (dX, dXd)."""
+        a = [_vec(v, NX, name).copy() for v, name in ((X, "X"), (Xd, "Xd"), (dX, "dX"), (dXd, "dXd"))]
+        A, ad, c = np.zeros((3, NX)), np.zeros(3), np.zeros(3)
+        n = self._lib.b7_contact_rows_dir(self._mref, _foot(foot), _kind(kind, "kind"), *(_ptr(v) for v in a),
+                                          _ptr(A), _ptr(ad), _ptr(c))
+        return A[:n].copy(), ad[:n].copy(), c[:n].copy()
+
+    def kinematics_dir(self, X, Xd, dX, dXd):
+        """Directional derivative of every entry of kinematics() along (dX, dXd), same dict layout."""
+        a = [_vec(v, NX, name).copy() for v, name in ((X, "X"), (Xd, "Xd"), (dX, "dX"), (dXd, "dXd"))]
+        k = _Kinematics()
+        self._call(self._lib.b7_kinematics_dir, *(_ptr(v) for v in a), C.byref(k))
+        out = {name: np.array(getattr(k, name)) for name, _ in _Kinematics._fields_
+               if name not in ("Ekin", "Epot")}
+        out["Ekin"], out["Epot"] = k.Ekin, k.Epot
+        return out
 
 
 class Simulator:
