@@ -13,8 +13,11 @@
  * directional derivative of the term at X, X') is given exactly (to round-off) by a central stencil
  * of 2k points, exact for polynomials of degree <= 2k. The default has 6 points (degree <= 6, a
  * margin of 2 over H), steps of order one (scaled to the direction), so no truncation error and a
- * round-off error of a few ulps of the terms. tests/test_core_derivatives.py checks the degree claim:
- * stencils of 4, 6 and 8 points agree to round-off, 2 points do not (H is of degree 4). Nothing is
+ * round-off error of a few ulps of the terms. Along a line that moves X alone or X' alone the degree
+ * is at most 2 (every term is of degree <= 2 in the trigonometry and <= 2 in X'): the Jacobians'
+ * columns use 4 points. tests/test_core_derivatives.py checks the degree claim:
+ * stencils of 4, 6 and 8 points agree to round-off, 2 points do not (H is of degree 4), and 2 points
+ * already agree along lines that move X alone or X' alone. Nothing is
  * evaluated off the line tau(e): the points tau(e) are not the trigonometry of any X, which is fine,
  * the term functions are plain polynomials of their arguments.
  *
@@ -23,8 +26,8 @@
  * the system of the mode itself with new right-hand sides; both bracketed derivatives come from one
  * stencil of  r(e) = D(e) X'' + H(e) + Q(e) - A(e)^T F  and  a(e) = A(e) X'' + A'X'(e)  at the
  * solution (X'', F) of b7_forward_dynamics. The system is solved as the core solves its own
- * (D = L L^T, Y = L^{-1} A^T; here always through the Jacobi SVD of Y, the minimum-norm multiplier
- * when the rows are dependent). Redundant contacts (rank A < rows): dX'' is unique (the null space
+ * (D = L L^T, Y = L^{-1} A^T; Gram-Schmidt QR of Y for independent rows, the Jacobi SVD of Y and
+ * the minimum-norm multiplier when b7_forward_dynamics found them dependent). Redundant contacts (rank A < rows): dX'' is unique (the null space
  * of A^T moves with A and its contribution is absorbed in the range of A^T); dF is the minimum-norm
  * solution of the differentiated system, i.e. a derivative of a multiplier path consistent with
  * dX'' (A^T dF is right), not necessarily the derivative of the core's minimum-norm F.
@@ -213,6 +216,12 @@ int b7_contact_rows_dir(const b7_model *m, int foot, b7_contact kind, const doub
 
 /* ---- the constrained dynamics ---------------------------------------------------------- */
 
+static inline double dot9(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4]
+         + a[5] * b[5] + a[6] * b[6] + a[7] * b[7] + a[8] * b[8];
+}
+
 /* Everything of one (X, Xd, Gamma, mode) that every direction shares. */
 typedef struct {
     b7_contact kind[2];
@@ -221,8 +230,10 @@ typedef struct {
     b7_fd_result fd;
     double L[81];
     int n, nrow[2], rank;
-    double W[B7_MAXROWS * B7_NX];       /* columns u_k sigma_k of the SVD of Y = L^{-1} A^T */
+    int use_svd;                        /* rows dependent (fd.redundant): SVD; else QR of Y */
+    double W[B7_MAXROWS * B7_NX];       /* SVD: columns u_k sigma_k of Y = L^{-1} A^T; QR: rows Q_k */
     double sig[B7_MAXROWS], V[B7_MAXROWS * B7_MAXROWS];
+    double R[B7_MAXROWS][B7_MAXROWS];   /* QR: Y = Q R */
     double Y[B7_MAXROWS][B7_NX];
     double lam[B7_MAXROWS];             /* F stacked */
 } b7_fd_prep;
@@ -254,7 +265,30 @@ static b7_status prep_init(const b7_model *m, const double X[B7_NX], const doubl
         memcpy(p->W + B7_NX * k, p->Y[k], sizeof p->Y[k]);
     }
     p->rank = 0;
-    if (p->n > 0) {
+    p->use_svd = p->fd.redundant;
+    if (p->n > 0 && !p->use_svd) {
+        /* independent rows: Gram-Schmidt twice (cond(Y), not cond(Y)^2, governs the error), as the
+         * core's second path */
+        int j, pass;
+        memset(p->R, 0, sizeof p->R);
+        for (k = 0; k < p->n; k++) {
+            double v[B7_NX], nrm;
+            memcpy(v, p->Y[k], sizeof v);
+            for (pass = 0; pass < 2; pass++)
+                for (j = 0; j < k; j++) {
+                    const double d = dot9(p->W + B7_NX * j, v);
+                    p->R[j][k] += d;
+                    for (i = 0; i < B7_NX; i++) v[i] -= d * p->W[B7_NX * j + i];
+                }
+            nrm = sqrt(dot9(v, v));
+            if (!(nrm > 0)) { p->use_svd = 1; break; }
+            p->R[k][k] = nrm;
+            for (i = 0; i < B7_NX; i++) p->W[B7_NX * k + i] = v[i] / nrm;
+        }
+        if (p->use_svd) for (k = 0; k < p->n; k++) memcpy(p->W + B7_NX * k, p->Y[k], sizeof p->Y[k]);
+        else p->rank = p->n;
+    }
+    if (p->n > 0 && p->use_svd) {
         b7_svd_jacobi(B7_NX, p->n, p->W, p->sig, p->V);
         for (k = 0; k < p->n; k++) if (p->sig[k] > smax) smax = p->sig[k];
         for (k = 0; k < p->n; k++) {
@@ -262,14 +296,7 @@ static b7_status prep_init(const b7_model *m, const double X[B7_NX], const doubl
             else p->sig[k] = 0;        /* a dependent direction: left out of the solve */
         }
     }
-    (void)i;
     return B7_OK;
-}
-
-static inline double dot9(const double *a, const double *b)
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4]
-         + a[5] * b[5] + a[6] * b[6] + a[7] * b[7] + a[8] * b[8];
 }
 
 /* D x - A^T lam = r, A x = c (minimum-norm lam), with the prepared factors. */
@@ -281,7 +308,23 @@ static void prep_solve(const b7_fd_prep *p, const double r[B7_NX], const double 
     memcpy(z, r, sizeof z);
     b7_chol9_solve_L(p->L, z);
     for (i = 0; i < n; i++) lam[i] = 0;
-    for (k = 0; k < n; k++) {
+    if (!p->use_svd && n > 0) {
+        /* R lam = R^{-T} c - Q^T z */
+        double w[B7_MAXROWS];
+        int j;
+        for (k = 0; k < n; k++) {
+            double sum = c[k];
+            for (j = 0; j < k; j++) sum -= p->R[j][k] * w[j];
+            w[k] = sum / p->R[k][k];
+        }
+        for (k = 0; k < n; k++) w[k] -= dot9(p->W + B7_NX * k, z);
+        for (k = n - 1; k >= 0; k--) {
+            double sum = w[k];
+            for (j = k + 1; j < n; j++) sum -= p->R[k][j] * lam[j];
+            lam[k] = sum / p->R[k][k];
+        }
+    }
+    for (k = 0; k < n && p->use_svd; k++) {
         const double *vk = p->V + n * k, *wk = p->W + B7_NX * k;
         double vc = 0, coef;
         if (p->sig[k] == 0) continue;
@@ -377,7 +420,8 @@ b7_status b7_forward_dynamics_jac(const b7_model *m, const double X[B7_NX], cons
         double *JF = kind == 0 ? dF_dX : kind == 1 ? dF_dXd : dF_dGamma;
         if (!JX && !JF) continue;
         e[col] = 1;
-        prep_dir(m, &p, kind == 0 ? e : NULL, kind == 1 ? e : NULL, kind == 2 ? e : NULL, 6, xdd, f);
+        /* a column moves X or X' alone: degree <= 2 along its line (file comment), 4 points with margin */
+        prep_dir(m, &p, kind == 0 ? e : NULL, kind == 1 ? e : NULL, kind == 2 ? e : NULL, 4, xdd, f);
         if (JX) for (i = 0; i < B7_NX; i++) JX[nc * i + col] = xdd[i];
         if (JF) for (i = 0; i < B7_MAXROWS; i++) JF[nc * i + col] = f[i];
     }

@@ -219,6 +219,11 @@ void b7_dynamics_terms(const b7_model *m, const double X[B7_NX], const double Xd
     b7_terms_from_trig(m, &t, Xd, D, H, Q);
 }
 
+/* Exactness of the derivatives (biped7_derivatives.c) rests on this property: b7_terms_from_trig,
+ * b7_leg_eval and b7_contact_rows_trig are polynomials in the trig values (s, c, sg, cg), in X
+ * (xH, zH, foot angles) and in Xd, of degree <= 2 (D, Q), 4 (H), 1 (A_c, c), 3 (A_c' X'), with
+ * model constants as coefficients; they read t->g not at all and call no sin/cos. Keep it so (or
+ * raise the stencil of biped7_derivatives.c): tests/test_core_derivatives.py checks the degree. */
 void b7_terms_from_trig(const b7_model *m, const b7_trig *t, const double *Xd,
                         double *D, double *H, double *Q)
 {
