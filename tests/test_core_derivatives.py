@@ -438,6 +438,37 @@ def test_redundant_double_support(knee):
         assert rel(lhs, rhs) <= 1e-10
 
 
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_outputs_against_differences(knee):
+    """xCoP, the event indicators (corner heights, corner normal forces), constraint_error and the rest
+    of the outputs against central differences of the core's own output functions, every mode."""
+    rng = np.random.default_rng(15)
+    core = Core(knee, random_params(rng))
+    worst = 0
+    for mode in MODES:
+        X, Xd = random_state(rng)
+        X[[0, 5]] *= 0.3                # feet near flat, so that the centre of pressure is defined
+        G = rng.uniform(-20, 20, NU)
+        anchors = tuple(rng.uniform(-0.5, 0.5, 2))
+        dX, dXd, dG = rng.normal(size=NX), rng.normal(size=NX), rng.normal(size=NU)
+        d = core.outputs_dir(X, Xd, G, *mode, anchors, dX, dXd, dG)
+        h = 1e-6
+
+        def outs(s):
+            Xs, Xds, Gs = X + s * h * dX, Xd + s * h * dXd, G + s * h * dG
+            xdd, F, _ = core.forward_dynamics(Xs, Xds, Gs, *mode)
+            cop = [core.center_of_pressure(Xs, f, mode[f], F[3 * f:3 * f + 3]) for f in range(2)]
+            return {"Xdd": xdd, "F": F, "xCoP": np.array([c[0] for c in cop]),
+                    "indicators": core.event_indicators(Xs, Xds, Gs, *mode),
+                    "constraint_error": core.constraint_error(Xs, *mode, anchors),
+                    "Ekin": core.kinematics(Xs, Xds)["Ekin"]}
+        p_, m_ = outs(1), outs(-1)
+        for key in p_:
+            fd = (np.asarray(p_[key]) - m_[key]) / (2 * h)
+            worst = max(worst, rel(d[key], fd) if np.any(fd) else np.max(np.abs(d[key])))
+    assert worst <= 1e-6, worst
+
+
 def test_bad_input_is_named():
     core = Core("RK")
     X, Xd = core.default_state()
@@ -456,5 +487,7 @@ def test_bad_input_is_named():
         core.forward_dynamics_jac(X, Xd, np.array([0, 0, np.nan, 0, 0, 0.0]))
     with pytest.raises(ValueError, match="npoints = 3"):
         core.dynamics_terms_dir(X, Xd, z9, z9, 3)
+    with pytest.raises(ValueError, match=r"direction dX\[zH\] = -inf"):
+        core.outputs_dir(X, Xd, z6, "flat", "flat", (0.0, 0.1), np.where(np.arange(NX) == 8, -np.inf, 0.0), z9, z6)
     with pytest.raises(ValueError, match=r"dq4 = nan"):
         core.kinematics_dir(X, np.where(np.arange(NX) == 4, np.nan, 0.0), z9, z9)

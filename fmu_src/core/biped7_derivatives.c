@@ -518,3 +518,69 @@ b7_status b7_kinematics_dir(const b7_model *m, const double X[B7_NX], const doub
     }
     return B7_OK;
 }
+
+/* ---- every continuous output of b7_sim_outputs and the event indicators ------------------ */
+
+b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Gamma[B7_NU],
+                         const b7_contacts *ct, const double dX[B7_NX], const double dXd[B7_NX],
+                         const double dGamma[B7_NU], b7_outputs *d, double dind[B7_NCORNERS],
+                         char *reason, size_t reason_len)
+{
+    b7_fd_prep p;
+    b7_trig t;
+    double worst = -1;
+    int f, k;
+    b7_status st = check_dir(dX, B7_NX, "dX", reason, reason_len);
+    if (st == B7_OK) st = check_dir(dXd, B7_NX, "dXd", reason, reason_len);
+    if (st == B7_OK) st = check_dir(dGamma, B7_NU, "dGamma", reason, reason_len);
+    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], &p, reason, reason_len);
+    if (st == B7_OK) st = b7_kinematics_dir(m, X, Xd, dX, dXd, &d->kin, reason, reason_len);
+    if (st != B7_OK) return st;
+    d->fd = p.fd;                       /* the counts and flags; the values are overwritten below */
+    prep_dir(m, &p, dX, dXd, dGamma, 6, d->fd.Xdd, d->fd.F);
+    t = p.t;
+    d->constraint_error = 0;
+    for (f = 0; f < 2; f++) {
+        const b7_contact kind = ct->kind[f];
+        const double *F = p.fd.F + 3 * f, *dF = d->fd.F + 3 * f;
+        double A[3 * B7_NX], c[3], dc[3] = {0, 0, 0};
+        const int nr = b7_contact_rows_trig(m, &t, X, NULL, f, kind, A, NULL, c);
+        for (k = 0; k < nr; k++) {
+            /* constraint_error = max_k |c_k - target_k|: the derivative of the largest (the first at a tie) */
+            const double target = k == 0 ? ct->anchor_x[f] : k == 1 && kind == B7_FLAT ? m->p.hp : 0;
+            const double r = c[k] - target;
+            dc[k] = dot9(A + B7_NX * k, dX);
+            if (fabs(r) > worst) { worst = fabs(r); d->constraint_error = r >= 0 ? dc[k] : -dc[k]; }
+        }
+        /* xCoP (b7_center_of_pressure): flat x + (My - z Fx)/Fz at the ankle, the point's x for heel
+         * and toe, the ankle's x without contact or without Fz > 0 */
+        d->cop_defined[f] = nr > 0 && F[1] > 0;
+        d->contact_ok[f] = 0;
+        if (nr == 0) d->xCoP[f] = d->kin.ankle[f][0];
+        else if (kind == B7_FLAT && F[1] > 0) {
+            const double num = F[2] - c[1] * F[0];
+            d->xCoP[f] = dc[0] + (dF[2] - dc[1] * F[0] - c[1] * dF[0]) / F[1] - num * dF[1] / (F[1] * F[1]);
+        } else d->xCoP[f] = dc[0];
+        /* event indicators (b7_event_indicators_F): a free corner's height, an active corner's normal
+         * force; flat: N_toe = (My + rz Fx - hx Fz) / (tx - hx) (b7_corner_forces), differentiated here */
+        if (dind) {
+            const int iq = f == 0 ? 0 : 5;
+            double N[2], dN[2];
+            if (kind == B7_FLAT) {
+                const double sq = t.s[iq], cq = t.c[iq], hp = m->p.hp, lp = m->p.lp, lp1 = m->lp1, dq = dX[iq];
+                const double hx = -lp * cq + hp * sq, tx = lp1 * cq + hp * sq, rz = 0.5 * (lp1 - lp) * sq - hp * cq;
+                const double dhx = (lp * sq + hp * cq) * dq, dtx = (-lp1 * sq + hp * cq) * dq;
+                const double drz = (0.5 * (lp1 - lp) * cq + hp * sq) * dq;
+                N[1] = (F[2] + rz * F[0] - hx * F[1]) / (tx - hx);
+                dN[1] = (dF[2] + drz * F[0] + rz * dF[0] - dhx * F[1] - hx * dF[1] - N[1] * (dtx - dhx)) / (tx - hx);
+                dN[0] = dF[1] - dN[1];
+            } else {
+                dN[0] = kind == B7_HEEL ? dF[1] : 0;
+                dN[1] = kind == B7_TOE ? dF[1] : 0;
+            }
+            dind[2 * f] = (kind == B7_FLAT || kind == B7_HEEL) ? dN[0] : d->kin.heel[f][1];
+            dind[2 * f + 1] = (kind == B7_FLAT || kind == B7_TOE) ? dN[1] : d->kin.toe[f][1];
+        }
+    }
+    return B7_OK;
+}
