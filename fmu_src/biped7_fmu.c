@@ -739,15 +739,75 @@ fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info
     return status;
 }
 
-/* ---- directional derivatives: not provided yet (providesDirectionalDerivative = false); the
- * core's exact derivatives plug in here ----------------------------------------------------- */
+/* ---- directional derivatives (fmi2GetDirectionalDerivative, both interfaces; issue 8) ------ */
+/* Exact, from the core (b7_outputs_dir, biped7_derivatives.c), at the state the outputs are read at.
+ * Knowns: the continuous states (q0..zH, dq0..dzH) and the inputs Gamma1..Gamma6. The derivatives are
+ * written into a scratch fmu_model_data at the storage of the values they are derivatives of (states,
+ * inputs, outputs), and every unknown is read at its own variable's offset: the variable table stays
+ * the one place that says where a value lives (der(q) = dq reads the dq direction, der(dq) = ddq the
+ * accelerations: in Model Exchange those of the Baumgarte-stabilised dynamics, as fmi2GetDerivatives).
+ * Every other Real (parameters, discrete outputs, time) has derivative 0. */
+static int index_in(size_t off, size_t base, int n)
+{
+    return off >= base && off < base + (size_t)n * sizeof(double) && (off - base) % sizeof(double) == 0
+         ? (int)((off - base) / sizeof(double)) : -1;
+}
+
 fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueReference vUnknown_ref[],
                                             size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                             const fmi2Real dvKnown[], fmi2Real dvUnknown[], char *why, size_t n)
 {
-    (void)inst; (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    snprintf(why, n, "not provided (providesDirectionalDerivative = false)");
-    return fmi2Error;
+    fmu_model_data *d = &inst->data;
+    const fmu_tables *t = fmu_model_tables();
+    const size_t oX = offsetof(fmu_model_data, sim.X), oXd = offsetof(fmu_model_data, sim.Xd);
+    const size_t oG = offsetof(fmu_model_data, sim.Gamma);
+    double dX[B7_NX] = {0}, dXd[B7_NX] = {0}, dG[B7_NU] = {0};
+    fmu_model_data dd;
+    char reason[B7_REASON_LEN];
+    const b7_sim *s = &d->sim;
+    size_t k;
+    b7_status st;
+    if (!d->initialized) {
+        snprintf(why, n, "the directional derivatives are those of the initialised model: call it after "
+                 "fmi2ExitInitializationMode");
+        return fmi2Error;
+    }
+    for (k = 0; k < nKnown; k++) {
+        const fmu_var *v = &t->vars[fmu_model_find(vKnown_ref[k])];
+        int i;
+        if ((i = index_in(v->offset, oX, B7_NX)) >= 0) dX[i] += dvKnown[k];
+        else if ((i = index_in(v->offset, oXd, B7_NX)) >= 0) dXd[i] += dvKnown[k];
+        else if ((i = index_in(v->offset, oG, B7_NU)) >= 0 && v->causality == FMU_INPUT) dG[i] += dvKnown[k];
+        else {
+            snprintf(why, n, "vKnown_ref[%lu] = %u (%s): not a continuous state or an input (the knowns are "
+                     "q0..zH, dq0..dzH and Gamma1..Gamma6)", (unsigned long)k, (unsigned)vKnown_ref[k], v->name);
+            return fmi2Error;
+        }
+    }
+    for (k = 0; k < nUnknown; k++) {
+        const fmu_var *v = &t->vars[fmu_model_find(vUnknown_ref[k])];
+        if (v->type != FMU_REAL) {
+            snprintf(why, n, "vUnknown_ref[%lu] = %u (%s): not a Real variable", (unsigned long)k,
+                     (unsigned)vUnknown_ref[k], v->name);
+            return fmi2Error;
+        }
+    }
+    memset(&dd, 0, sizeof dd);
+    memcpy(dd.sim.X, dX, sizeof dX);
+    memcpy(dd.sim.Xd, dXd, sizeof dXd);
+    memcpy(dd.sim.Gamma, dG, sizeof dG);
+    st = b7_outputs_dir(&d->m, s->X, s->Xd, s->Gamma, &s->ct, inst->model_exchange ? d->baumgarte_alpha : 0,
+                        inst->model_exchange ? d->baumgarte_beta : 0, dX, dXd, dG, &dd.out, NULL, reason, sizeof reason);
+    if (st != B7_OK) {
+        snprintf(why, n, "at t = %s in mode (left %s, right %s): %s", shortest_num(s->t).s, kind_name(s->ct.kind[0]),
+                 kind_name(s->ct.kind[1]), reason);
+        return fmi2Error;
+    }
+    for (k = 0; k < nUnknown; k++) {
+        const fmu_var *v = &t->vars[fmu_model_find(vUnknown_ref[k])];
+        memcpy(&dvUnknown[k], (const char *)&dd + v->offset, sizeof(double));
+    }
+    return fmi2OK;
 }
 
 /* ---- a restored FMU state --------------------------------------------------------------- */

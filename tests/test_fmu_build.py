@@ -47,7 +47,7 @@ def test_capabilities(md):
     assert me is not None and me.modelIdentifier == cs.modelIdentifier
     assert me.canGetAndSetFMUstate and me.canSerializeFMUstate and not me.needsExecutionTool
     assert me.needsCompletedIntegratorStep   # it clears the indicators' touchdown thresholds
-    assert not cs.providesDirectionalDerivative and not me.providesDirectionalDerivative
+    assert cs.providesDirectionalDerivative and me.providesDirectionalDerivative   # exact (issue 8)
     assert md.numberOfEventIndicators == 4 and md.numberOfContinuousStates == 18
 
 

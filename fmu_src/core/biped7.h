@@ -366,9 +366,10 @@ b7_status b7_kinematics_dir(const b7_model *m, const double X[B7_NX], const doub
 /* Directional derivative of every continuous output of b7_sim_outputs at (X, Xd, Gamma) in the mode and
  * anchors ct, written into d: fd.Xdd, fd.F, kin, xCoP, constraint_error (of its largest row; the integer
  * fields of d->fd are the mode's counts, cop_defined the mode's, contact_ok 0), and of the event
- * indicators of b7_event_indicators_F into dind (may be NULL). */
+ * indicators of b7_event_indicators_F into dind (may be NULL). alpha, beta > 0: of the Baumgarte-
+ * stabilised dynamics (b7_forward_dynamics_stabilized, Model Exchange); 0, 0: of b7_forward_dynamics. */
 b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Gamma[B7_NU],
-                         const b7_contacts *ct, const double dX[B7_NX], const double dXd[B7_NX],
+                         const b7_contacts *ct, double alpha, double beta, const double dX[B7_NX], const double dXd[B7_NX],
                          const double dGamma[B7_NU], b7_outputs *d, double dind[B7_NCORNERS],
                          char *reason, size_t reason_len);
 

@@ -236,14 +236,30 @@ typedef struct {
     double R[B7_MAXROWS][B7_MAXROWS];   /* QR: Y = Q R */
     double Y[B7_MAXROWS][B7_NX];
     double lam[B7_MAXROWS];             /* F stacked */
+    double alpha, beta;                 /* Baumgarte gains (b7_baumgarte_apply; 0, 0: none) */
+    double target[B7_MAXROWS];          /* c* of the stacked rows (with beta) */
 } b7_fd_prep;
 
+/* ct (may be NULL: no stabilisation) with alpha, beta: the Baumgarte-stabilised dynamics of
+ * b7_forward_dynamics_stabilized, whose rows obey A X'' + A'X' + alpha A X' + beta (c - c*) = 0. */
 static b7_status prep_init(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Gamma[B7_NU],
-                           b7_contact left, b7_contact right, b7_fd_prep *p, char *reason, size_t rn)
+                           b7_contact left, b7_contact right, const b7_contacts *ct, double alpha, double beta,
+                           b7_fd_prep *p, char *reason, size_t rn)
 {
     double D[81], A[B7_MAXROWS * B7_NX], smax = 0;
-    int k, i;
+    int k, i, f;
     b7_status st = b7_forward_dynamics(m, X, Xd, Gamma, left, right, &p->fd, reason, rn);
+    p->alpha = p->beta = 0;
+    if (st == B7_OK && ct && (alpha != 0 || beta != 0)) {
+        st = b7_baumgarte_apply(m, X, Xd, ct, alpha, beta, &p->fd, reason, rn);
+        p->alpha = alpha;
+        p->beta = beta;
+        for (f = 0, k = 0; f < 2; f++) {
+            const int nr = ct->kind[f] == B7_FLAT ? 3 : ct->kind[f] == B7_NONE ? 0 : 2;
+            for (i = 0; i < nr; i++, k++)
+                p->target[k] = i == 0 ? ct->anchor_x[f] : i == 1 && ct->kind[f] == B7_FLAT ? m->p.hp : 0;
+        }
+    }
     if (st != B7_OK) return st;
     p->kind[0] = left; p->kind[1] = right;
     memcpy(p->X, X, sizeof p->X);
@@ -343,16 +359,18 @@ static void fn_residual(const b7_model *m, const b7_trig *t, const double X[B7_N
                         const void *ctx, double *out)
 {
     const b7_fd_prep *p = ctx;
-    double D[81], H[B7_NX], Q[B7_NX], A[B7_MAXROWS * B7_NX], adot[B7_MAXROWS];
+    double D[81], H[B7_NX], Q[B7_NX], A[B7_MAXROWS * B7_NX], adot[B7_MAXROWS], c[B7_MAXROWS];
     int i, j, k, nr0;
     b7_terms_from_trig(m, t, Xd, D, H, Q);
-    nr0 = b7_contact_rows_trig(m, t, X, Xd, B7_LEFT, p->kind[0], A, adot, NULL);
-    b7_contact_rows_trig(m, t, X, Xd, B7_RIGHT, p->kind[1], A + B7_NX * nr0, adot + nr0, NULL);
+    nr0 = b7_contact_rows_trig(m, t, X, Xd, B7_LEFT, p->kind[0], A, adot, c);
+    b7_contact_rows_trig(m, t, X, Xd, B7_RIGHT, p->kind[1], A + B7_NX * nr0, adot + nr0, c + nr0);
     for (i = 0; i < B7_NX; i++) out[i] = H[i] + Q[i] + dot9(D + 9 * i, p->fd.Xdd);
     for (k = 0; k < p->n; k++) {
         const double *a = A + B7_NX * k;
         for (j = 0; j < B7_NX; j++) out[j] -= a[j] * p->lam[k];
         out[B7_NX + k] = adot[k] + dot9(a, p->fd.Xdd);
+        if (p->alpha != 0 || p->beta != 0)      /* Baumgarte: + alpha c' + beta (c - c*) */
+            out[B7_NX + k] += p->alpha * dot9(a, Xd) + p->beta * (c[k] - p->target[k]);
     }
 }
 
@@ -395,7 +413,7 @@ b7_status b7_forward_dynamics_dir(const b7_model *m, const double X[B7_NX], cons
     b7_status st = check_dir(dX, B7_NX, "dX", reason, reason_len);
     if (st == B7_OK) st = check_dir(dXd, B7_NX, "dXd", reason, reason_len);
     if (st == B7_OK) st = check_dir(dGamma, B7_NU, "dGamma", reason, reason_len);
-    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, left, right, &p, reason, reason_len);
+    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, left, right, NULL, 0, 0, &p, reason, reason_len);
     if (st != B7_OK) return st;
     prep_dir(m, &p, dX, dXd, dGamma, 6, dXdd, dF);
     return B7_OK;
@@ -409,7 +427,7 @@ b7_status b7_forward_dynamics_jac(const b7_model *m, const double X[B7_NX], cons
 {
     b7_fd_prep p;
     int j, i;
-    b7_status st = prep_init(m, X, Xd, Gamma, left, right, &p, reason, reason_len);
+    b7_status st = prep_init(m, X, Xd, Gamma, left, right, NULL, 0, 0, &p, reason, reason_len);
     if (st != B7_OK) return st;
     for (j = 0; j < 2 * B7_NX + B7_NU; j++) {
         double e[B7_NX] = {0}, xdd[B7_NX], f[B7_MAXROWS];
@@ -522,7 +540,7 @@ b7_status b7_kinematics_dir(const b7_model *m, const double X[B7_NX], const doub
 /* ---- every continuous output of b7_sim_outputs and the event indicators ------------------ */
 
 b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Gamma[B7_NU],
-                         const b7_contacts *ct, const double dX[B7_NX], const double dXd[B7_NX],
+                         const b7_contacts *ct, double alpha, double beta, const double dX[B7_NX], const double dXd[B7_NX],
                          const double dGamma[B7_NU], b7_outputs *d, double dind[B7_NCORNERS],
                          char *reason, size_t reason_len)
 {
@@ -533,7 +551,7 @@ b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double 
     b7_status st = check_dir(dX, B7_NX, "dX", reason, reason_len);
     if (st == B7_OK) st = check_dir(dXd, B7_NX, "dXd", reason, reason_len);
     if (st == B7_OK) st = check_dir(dGamma, B7_NU, "dGamma", reason, reason_len);
-    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], &p, reason, reason_len);
+    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], ct, alpha, beta, &p, reason, reason_len);
     if (st == B7_OK) st = b7_kinematics_dir(m, X, Xd, dX, dXd, &d->kin, reason, reason_len);
     if (st != B7_OK) return st;
     d->fd = p.fd;                       /* the counts and flags; the values are overwritten below */

@@ -186,7 +186,7 @@ int main(int argc, char **argv)
     attr(f, "modelIdentifier", MODEL_IDENTIFIER);
     fputs(" needsExecutionTool=\"false\" completedIntegratorStepNotNeeded=\"false\""
           " canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\""
-          " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\">\n", f);
+          " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"true\">\n", f);
     source_files(f, argc, argv);
     fputs("  </ModelExchange>\n", f);
 
@@ -195,7 +195,7 @@ int main(int argc, char **argv)
     fputs(" needsExecutionTool=\"false\" canHandleVariableCommunicationStepSize=\"true\""
           " canInterpolateInputs=\"false\" maxOutputDerivativeOrder=\"0\" canRunAsynchronuously=\"false\""
           " canBeInstantiatedOnlyOncePerProcess=\"false\" canNotUseMemoryManagementFunctions=\"false\""
-          " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"false\">\n", f);
+          " canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" providesDirectionalDerivative=\"true\">\n", f);
     source_files(f, argc, argv);
     fputs("  </CoSimulation>\n", f);
 

@@ -174,7 +174,8 @@ def _load():
         "b7_dynamics_terms_dir": (C.c_int, [P(_Model), dp, dp, dp, dp, C.c_int, dp, dp, dp, R, sz]),
         "b7_contact_rows_dir": (C.c_int, [P(_Model), C.c_int, C.c_int, dp, dp, dp, dp, dp, dp, dp]),
         "b7_kinematics_dir": (C.c_int, [P(_Model), dp, dp, dp, dp, P(_Kinematics), R, sz]),
-        "b7_outputs_dir": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), dp, dp, dp, P(_Outputs), dp, R, sz]),
+        "b7_outputs_dir": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), C.c_double, C.c_double, dp, dp, dp,
+                                     P(_Outputs), dp, R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -479,16 +480,16 @@ class Core:
         out["Ekin"], out["Epot"] = k.Ekin, k.Epot
         return out
 
-    def outputs_dir(self, X, Xd, Gamma, left, right, anchors, dX, dXd, dGamma):
+    def outputs_dir(self, X, Xd, Gamma, left, right, anchors, dX, dXd, dGamma, baumgarte=(0.0, 0.0)):
         """Directional derivatives of the continuous outputs in the mode (left, right) held at anchors
         (x, x): dict with 'Xdd', 'F', 'xCoP', 'constraint_error', 'indicators' (4) and every entry of
-        kinematics()."""
+        kinematics(). baumgarte = (alpha 1/s, beta 1/s2): of the stabilised dynamics (Model Exchange)."""
         a = [_vec(v, n, name).copy() for v, n, name in ((X, NX, "X"), (Xd, NX, "Xd"), (Gamma, NU, "Gamma"),
                                                           (dX, NX, "dX"), (dXd, NX, "dXd"), (dGamma, NU, "dGamma"))]
         o, g = _Outputs(), np.zeros(4)
         self._call(self._lib.b7_outputs_dir, _ptr(a[0]), _ptr(a[1]), _ptr(a[2]),
-                   C.byref(self._contacts(left, right, anchors)), _ptr(a[3]), _ptr(a[4]), _ptr(a[5]),
-                   C.byref(o), _ptr(g))
+                   C.byref(self._contacts(left, right, anchors)), float(baumgarte[0]), float(baumgarte[1]),
+                   _ptr(a[3]), _ptr(a[4]), _ptr(a[5]), C.byref(o), _ptr(g))
         out = {name: np.array(getattr(o.kin, name)) for name, _ in _Kinematics._fields_
                if name not in ("Ekin", "Epot")}
         out.update({"Ekin": o.kin.Ekin, "Epot": o.kin.Epot, "Xdd": np.array(o.fd.Xdd), "F": np.array(o.fd.F),

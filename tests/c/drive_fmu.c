@@ -635,14 +635,17 @@ static void threads(void)
 }
 
 /* ---- a long run -------------------------------------------------------------------------------- */
+/* Resident anonymous memory (resident - shared of statm), where a leak shows: the file-backed code
+ * pages are left out, since the kernel maps them in 64 kB windows (fault-around) when a code path
+ * first runs, which made the check depend on where the linker put the code. */
 static long rss_kb(void)
 {
-    long pages = 0, res = 0;
+    long pages = 0, res = 0, shared = 0;
     FILE *f = fopen("/proc/self/statm", "r");
     if (!f) return -1;
-    if (fscanf(f, "%ld %ld", &pages, &res) != 2) res = -1;
+    if (fscanf(f, "%ld %ld %ld", &pages, &res, &shared) != 3) res = -1;
     fclose(f);
-    return res < 0 ? -1 : res * (sysconf(_SC_PAGESIZE) / 1024);
+    return res < 0 ? -1 : (res - shared) * (sysconf(_SC_PAGESIZE) / 1024);
 }
 
 static void long_run(double sim_seconds)
