@@ -182,3 +182,29 @@ def test_bad_calls_are_named():
                                  ("q1", "contact_ok_L", "(contact_ok_L): not a Real variable")):
         out, errors = call(unknown, known)
         assert out is None and any(text in m for m in errors), errors
+
+
+@pytest.mark.parametrize("kind", ["one_leg", "toe", "double"])
+def test_linearize_exact_against_finite_differences(knee, kind):
+    """biped7.linearize through the FMU's exact directional derivatives (the default) against its
+    central-difference version: A and C agree within the FD error (steps 1e-5 / 1e-4: ~3e-9 relative
+    here), B (affine in the torques) to round-off, and so do the eigenvalues and the transfer matrices
+    at a few frequencies."""
+    import biped7
+    from harness_util import mode, pose
+
+    start, m = pose(kind, knee), mode(kind, knee)
+    gamma, _ = biped7.equilibrium_torques(start, **m)
+    ex = biped7.linearization(start, gamma, **m)
+    fd = biped7.linearization(start, gamma, **m, method="fd")
+    assert ex.probes < fd.probes
+    for M, tol in (("A", 1e-7), ("B", 1e-12), ("C", 1e-7)):
+        a, b = getattr(ex.sys, M), getattr(fd.sys, M)
+        assert rel(a, b) <= tol, (M, rel(a, b))
+    from scipy.optimize import linear_sum_assignment
+    ea, eb = np.linalg.eigvals(ex.sys.A), np.linalg.eigvals(fd.sys.A)
+    i, j = linear_sum_assignment(np.abs(ea[:, None] - eb[None, :]))      # pair them (conjugates)
+    assert np.max(np.abs(ea[i] - eb[j])) <= 1e-7 * np.max(np.abs(eb))
+    for w in (0.3, 3.0, 30.0):
+        Ha, Hb = ex.sys(1j * w), fd.sys(1j * w)
+        assert rel(Ha, Hb) <= 1e-7, (w, rel(Ha, Hb))

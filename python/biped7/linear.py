@@ -186,8 +186,24 @@ class Linearization:
     position_names: list = field(default_factory=list)
 
 
+def _exact_columns(prober, X0, G0, N):
+    """The FMU's exact directional derivatives (fmi2GetDirectionalDerivative, issue 8) at (X0, 0, G0):
+    (dX''/dxi, d outputs/dxi, dX''/deta, dX''/dGamma), one call per column of N and per torque."""
+    inst, info = prober.inst, prober.info
+    prober.run(dict(zip(X_NAMES, X0)), G0)
+    unknown = [info.vr(n) for n in XDD_NAMES + OUTPUT_NAMES]
+    kx, kv, kg = ([info.vr(n) for n in names] for names in (X_NAMES, XD_NAMES, INPUT_NAMES))
+
+    def cols(known, seeds):
+        return np.array([inst.fmu.getDirectionalDerivative(unknown, known, list(map(float, v))) for v in seeds]).T
+    Jx = cols(kx, N.T)
+    Jv = cols(kv, N.T)
+    Jg = cols(kg, np.eye(6))
+    return Jx[:9], Jx[9:], Jv[:9], Jg[:9]
+
+
 def linearization(start, Gamma, *, knee, contact_left, contact_right, params=None, dt=None, fmu=None,
-                  basis="svd"):
+                  basis="svd", method="exact"):
     """:func:`linearize` with its by-products (a :class:`Linearization`)."""
     prober, X0 = _prepare(start, fmu, knee, contact_left, contact_right, params, "linearize")
     G0 = _check.gamma(Gamma, "Gamma")
@@ -203,6 +219,11 @@ def linearization(start, Gamma, *, knee, contact_left, contact_right, params=Non
     zero = np.zeros(9)
     Xdd0, y0 = prober.at(X0, zero, G0)
 
+    if method not in ("exact", "fd"):
+        raise ValueError(f"method = {method!r}: must be 'exact' or 'fd'")
+    if method == "exact" and not prober.info.model_description.coSimulation.providesDirectionalDerivative:
+        method = "fd"           # an FMU built before issue 8
+
     def central(fn, h, m):
         """Columns (d Xdd, d outputs) of central differences along m directions."""
         dX = np.empty((9, m))
@@ -214,18 +235,21 @@ def linearization(start, Gamma, *, knee, contact_left, contact_right, params=Non
             dY[:, j] = [(yp[n] - ym[n]) / (2 * h) for n in OUTPUT_NAMES]
         return dX, dY
 
-    Fxi, Cxi = central(lambda j, h: prober.at(X0 + h * N[:, j] / np.linalg.norm(N[:, j]), zero, G0),
-                       H_POS, k)
-    Fxi *= np.linalg.norm(N, axis=0)    # per unit of xi_j, not per unit step along N_j/|N_j|
-    Cxi *= np.linalg.norm(N, axis=0)
-    Feta, _ = central(lambda j, h: prober.at(X0, h * N[:, j] / np.linalg.norm(N[:, j]), G0), H_VEL, k)
-    Feta *= np.linalg.norm(N, axis=0)
+    if method == "exact":
+        Fxi, Cxi, Feta, FG = _exact_columns(prober, X0, G0, N)
+    else:
+        Fxi, Cxi = central(lambda j, h: prober.at(X0 + h * N[:, j] / np.linalg.norm(N[:, j]), zero, G0),
+                           H_POS, k)
+        Fxi *= np.linalg.norm(N, axis=0)    # per unit of xi_j, not per unit step along N_j/|N_j|
+        Cxi *= np.linalg.norm(N, axis=0)
+        Feta, _ = central(lambda j, h: prober.at(X0, h * N[:, j] / np.linalg.norm(N[:, j]), G0), H_VEL, k)
+        Feta *= np.linalg.norm(N, axis=0)
 
-    def gstep(i, h):
-        g = G0.copy()
-        g[i] += h
-        return prober.at(X0, zero, g)
-    FG, _ = central(gstep, H_GAMMA, 6)
+        def gstep(i, h):
+            g = G0.copy()
+            g[i] += h
+            return prober.at(X0, zero, g)
+        FG, _ = central(gstep, H_GAMMA, 6)
 
     A = np.block([[np.zeros((k, k)), np.eye(k)], [Npinv @ Fxi, Npinv @ Feta]])
     B = np.vstack([np.zeros((k, 6)), Npinv @ FG])
@@ -245,7 +269,7 @@ def linearization(start, Gamma, *, knee, contact_left, contact_right, params=Non
 
 
 def linearize(start, Gamma, *, knee, contact_left, contact_right, params=None, dt=None, fmu=None,
-              basis="svd"):
+              basis="svd", method="exact"):
     """The model linearised at a pose at rest, in minimal coordinates of the active contacts.
 
     Method. The operating point X0 is the state the FMU starts from at ``start`` (projected onto the
@@ -263,6 +287,12 @@ def linearize(start, Gamma, *, knee, contact_left, contact_right, params=None, d
 
     and central differences of the FMU's outputs th1..th6, xCoM, zCoM give C (D = 0). It costs
     4 k + 14 probes (reset + initialisation each) of one cached FMU instance.
+
+    method='exact' (the default): the same derivatives, exact to round-off, from the FMU's
+    fmi2GetDirectionalDerivative at X0 along the columns of N (positions, then velocities) and the
+    unit torques: one initialisation and 2 k + 6 calls. At X0 (on the contacts, at rest) along N the
+    derivative of the projected and of the unprojected dynamics agree (the projection is second
+    order), so both methods linearise the same system; 'fd' is the central-difference version.
 
     Parameters
     ----------
@@ -287,7 +317,7 @@ def linearize(start, Gamma, *, knee, contact_left, contact_right, params=None, d
         are deviations from the operating point (X0, 0, Gamma).
     """
     return linearization(start, Gamma, knee=knee, contact_left=contact_left, contact_right=contact_right,
-                         params=params, dt=dt, fmu=fmu, basis=basis).sys
+                         params=params, dt=dt, fmu=fmu, basis=basis, method=method).sys
 
 
 # ---- LQR ----------------------------------------------------------------------------------------
