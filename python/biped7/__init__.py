@@ -1,4 +1,4 @@
-"""biped7: the 7-body planar biped (CK and RK knees) as an FMI 2.0 Co-Simulation FMU, driven from Python.
+"""biped7: the 7-body planar biped (CK and RK knees) as an FMI 2.0 FMU (Co-Simulation and Model Exchange), driven from Python.
 
 Public API (INTERFACE.md):
 
@@ -11,19 +11,21 @@ Public API (INTERFACE.md):
   (:class:`InvalidSetupError`, also a ``ValueError``, when it refused a parameter or start value).
 
 The physics comes from the FMU (:func:`fmu_path`: installed with the package, or dist/Biped7.fmu of a
-checkout, or ``$BIPED7_FMU``) through fmpy; the C core's
-ctypes binding :mod:`biped7.core` supplies what FMI cannot express (contact Jacobians, inverse
-dynamics); drawing (:mod:`biped7.plotting`) needs only the FMU's outputs. Units: SI (rad, m, s, kg, N, N.m).
+checkout, or ``$BIPED7_FMU``) through fmpy: linearisation and LQR use the FMU's exact directional
+derivatives (contact Jacobians from its point outputs, D from its kinetic energy), drawing
+(:mod:`biped7.plotting`) its outputs. The C core's ctypes binding :mod:`biped7.core` (installed with
+the package) supplies what FMI has no word for: inverse dynamics for :mod:`biped7.gait`, the corner
+forces of :func:`biped7.plotting.plot_contacts`. Units: SI (rad, m, s, kg, N, N.m).
 """
 from .errors import InvalidSetupError, SimulationError
 from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES, fmu_path
-from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques,
+from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques, mass_matrix,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
 from .simulation import EVENT_DTYPE, SimulationResult, events_from_log, outputs_at_start, simulate
 from . import gait  # noqa: E402  (minimum-torque gaits and walking: biped7.gait)
 
 __all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
-           "Linearization", "linearization", "minimal_basis", "contact_jacobian", "default_weights",
+           "Linearization", "linearization", "minimal_basis", "contact_jacobian", "mass_matrix", "default_weights",
            "uncontrollable_modes", "outputs_at_start", "X_NAMES", "XD_NAMES", "XDD_NAMES", "STATE_NAMES",
            "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "fmu_path", "SimulationResult", "events_from_log",
            "EVENT_DTYPE"]

@@ -1,9 +1,11 @@
-"""Statics, linearisation and LQR about a pose at rest, from the FMU's accelerations.
+"""Statics, linearisation and LQR about a pose at rest, from the FMU alone.
 
-Every derivative here is a central difference of the FMU's outputs right after its initialisation
-(t = 0): one probe is reset + start values + initialisation + one read of the outputs, on one cached
-FMU instance. The C core (:mod:`biped7.core`) supplies only the contact Jacobian A_c (what FMI has no
-variable for) that defines the minimal coordinates.
+The derivatives are the FMU's exact directional derivatives (fmi2GetDirectionalDerivative) at its
+state right after initialisation (t = 0), on one cached FMU instance; ``method='fd'`` takes central
+differences of its outputs instead. The minimal coordinates come from the contact Jacobian A_c, the
+directional derivatives of the FMU's point outputs (:func:`contact_jacobian`), and the LQR's velocity
+weight from the inertia matrix D, the second derivative of the FMU's kinetic energy
+(:func:`mass_matrix`). The C core's library is needed only with an FMU built without derivatives.
 """
 from __future__ import annotations
 
@@ -106,13 +108,76 @@ def equilibrium_torques(start, *, knee, contact_left, contact_right, params=None
     return gamma, residual
 
 
-def contact_jacobian(X, *, knee, contact_left, contact_right, params=None):
-    """The stacked contact Jacobian A_c (rows x 9; left foot's rows, then the right's) at X, from the
-    C core (flat: ankle x, ankle z, foot angle; heel/toe: point x, z)."""
-    from .core import PARAM_NAMES, Core
-    core = Core(knee, {k: v for k, v in (params or {}).items() if k in PARAM_NAMES})
-    rows = [core.contact_rows(f, k, X)[0] for f, k in (("left", contact_left), ("right", contact_right))]
-    return np.vstack(rows) if any(r.size for r in rows) else np.zeros((0, 9))
+#: the FMU outputs whose derivatives are the rows of each contact (flat: ankle x, ankle z, and the foot
+#: angle, which is the coordinate q0 / q5 itself; heel/toe: that corner's x, z)
+_CONTACT_POINTS = {("left", "flat"): ("xAnkleL", "zAnkleL"), ("left", "heel"): ("xHeelL", "zHeelL"),
+                   ("left", "toe"): ("xToeL", "zToeL"), ("right", "flat"): ("xAnkleR", "zAnkleR"),
+                   ("right", "heel"): ("xHeelR", "zHeelR"), ("right", "toe"): ("xToeR", "zToeR")}
+
+
+def _fmu_has_derivatives(info):
+    cs = info.model_description.coSimulation
+    return bool(cs is not None and cs.providesDirectionalDerivative and "xAnkleL" in info.variables)
+
+
+def contact_jacobian(X, *, knee, contact_left, contact_right, params=None, fmu=None):
+    """The stacked contact Jacobian A_c (rows x 9; left foot's rows, then the right's) at X (9, rad/m):
+    flat: ankle x, ankle z, foot angle; heel/toe: point x, z (rows in m/rad and rad/rad).
+
+    From the FMU: the exact directional derivatives (fmi2GetDirectionalDerivative) of its point
+    outputs (xAnkleL, zHeelR, ...) with respect to the coordinates q0..zH, at X in flight (the points
+    do not depend on the contacts). An FMU without derivatives (built before issue 8) falls back
+    on the C core's rows."""
+    left = _check.contact(contact_left, "contact_left")
+    right = _check.contact(contact_right, "contact_right")
+    X = np.asarray(X, dtype=float)
+    info = load(fmu)
+    if not _fmu_has_derivatives(info):
+        from .core import PARAM_NAMES, Core
+        core = Core(knee, {k: v for k, v in (params or {}).items() if k in PARAM_NAMES})
+        rows = [core.contact_rows(f, k, X)[0] for f, k in (("left", left), ("right", right))]
+        return np.vstack(rows) if any(r.size for r in rows) else np.zeros((0, 9))
+    names = [n for f, k in (("left", left), ("right", right)) if k != "none" for n in _CONTACT_POINTS[f, k]]
+    rows = []
+    if names:
+        inst = probe_instance(info)
+        inst.initialize(knee=_check.knee(knee), contact_left="none", contact_right="none",
+                        start=dict(zip(X_NAMES, X.tolist())), params=_check.params(params, info), inputs=np.zeros(6))
+        unknown = [info.vr(n) for n in names]
+        known = [info.vr(n) for n in X_NAMES]
+        J = np.array([inst.fmu.getDirectionalDerivative(unknown, known, list(e)) for e in np.eye(9)]).T
+        J = dict(zip(names, J))
+    for f, k, i_foot in (("left", left, 0), ("right", right, 5)):
+        if k == "none":
+            continue
+        px, pz = _CONTACT_POINTS[f, k]
+        rows += [J[px], J[pz]]
+        if k == "flat":
+            rows.append(np.eye(9)[i_foot])
+    return np.vstack(rows) if rows else np.zeros((0, 9))
+
+
+def mass_matrix(X, *, knee, params=None, fmu=None):
+    """D(X) (9 x 9, kg, kg.m, kg.m2): the inertia matrix, from the FMU's kinetic energy: Ekin =
+    X'^T D X' / 2 is exactly quadratic in X', so its exact directional derivative along e_i at
+    X' = e_j is D_ij (the FMU initialised in flight at (X, e_j), which it keeps as is)."""
+    info = load(fmu)
+    X = np.asarray(X, dtype=float)
+    if not _fmu_has_derivatives(info):
+        from .core import PARAM_NAMES, Core
+        return Core(knee, {k: v for k, v in (params or {}).items() if k in PARAM_NAMES}).dynamics_terms(X)[0]
+    inst = probe_instance(info)
+    unknown = [info.vr("Ekin")]
+    known = [info.vr(n) for n in XD_NAMES]
+    D = np.empty((9, 9))
+    p = _check.params(params, info)
+    for j in range(9):
+        start = dict(zip(X_NAMES, X.tolist()))
+        start.update(zip(XD_NAMES, np.eye(9)[j].tolist()))
+        inst.initialize(knee=_check.knee(knee), contact_left="none", contact_right="none", start=start,
+                        params=p, inputs=np.zeros(6))
+        D[:, j] = [inst.fmu.getDirectionalDerivative(unknown, known, list(e))[0] for e in np.eye(9)]
+    return (D + D.T) / 2
 
 
 def _rank(M, rtol=1e-9):
@@ -212,7 +277,7 @@ def linearization(start, Gamma, *, knee, contact_left, contact_right, params=Non
         if dt < 0:
             raise ValueError(f"dt = {dt}: must be >= 0 (0 or None: continuous time)")
     A_c = contact_jacobian(X0, knee=knee, contact_left=contact_left, contact_right=contact_right,
-                           params=prober.params)
+                           params=prober.params, fmu=fmu)
     N, pnames = minimal_basis(A_c, basis)
     Npinv = np.linalg.pinv(N)
     k = N.shape[1]
@@ -328,13 +393,13 @@ def linearize(start, Gamma, *, knee, contact_left, contact_right, params=None, d
 DEFAULT_SCALES = {"angle": 0.05, "foot_angle": 0.2, "length": 0.02, "energy": 0.5, "torque": 5.0}
 
 
-def default_weights(N, X0=None, *, knee="RK", params=None, scales=None):
+def default_weights(N, X0=None, *, knee="RK", params=None, scales=None, fmu=None):
     """(Q, R) of the default LQR on the minimal state s = (xi, eta).
 
     Q = blockdiag(N^T Wq N, N^T D(X0) N / (2 energy)): Wq = diag(1/angle^2 for q1..q4, q6,
     1/foot_angle^2 for q0, q5, 1/length^2 for xH, zH) is Bryson's rule on the deviation of X, and
-    eta^T N^T D N eta / 2 is the kinetic energy (J) of the velocity deviation (D from the C core at X0;
-    identity if X0 is None). R = I / torque^2 (N.m). Scales in ``DEFAULT_SCALES``. The cost does
+    eta^T N^T D N eta / 2 is the kinetic energy (J) of the velocity deviation (D at X0 from the FMU's
+    kinetic energy, :func:`mass_matrix`; identity if X0 is None). R = I / torque^2 (N.m). Scales in ``DEFAULT_SCALES``. The cost does
     not depend on the choice of minimal coordinates.
     """
     s = dict(DEFAULT_SCALES, **(scales or {}))
@@ -343,16 +408,15 @@ def default_weights(N, X0=None, *, knee="RK", params=None, scales=None):
     if X0 is None:
         Dm = np.eye(9)
     else:
-        from .core import PARAM_NAMES, Core
-        Dm = Core(knee, {k: v for k, v in (params or {}).items() if k in PARAM_NAMES}).dynamics_terms(X0)[0]
+        Dm = mass_matrix(X0, knee=knee, params=params, fmu=fmu)
     Q = scipy.linalg.block_diag(N.T @ (wq[:, None] * N), N.T @ Dm @ N / (2 * s["energy"]))
     R = np.eye(6) / s["torque"] ** 2
     return (Q + Q.T) / 2, R
 
 
-def _weights(Q, R, N, X0, knee, params):
+def _weights(Q, R, N, X0, knee, params, fmu=None):
     k = N.shape[1]
-    Qd, Rd = default_weights(N, X0, knee=knee, params=params)
+    Qd, Rd = default_weights(N, X0, knee=knee, params=params, fmu=fmu)
     if Q is None:
         Q = Qd
     else:
@@ -529,7 +593,7 @@ def lqr(start, *, knee, contact_left, contact_right, Q=None, R=None, params=None
         modes = ", ".join(f"{n} at eigenvalue {l.real:.3g}{l.imag:+.3g}j" for l, n in bad)
         raise ValueError(f"lqr: (A, B) is not stabilisable in mode ({mode}): PBH test, directions the "
                          f"torques cannot influence: {modes}")
-    Qm, Rm = _weights(Q, R, lin.N, lin.X0, knee, params)
+    Qm, Rm = _weights(Q, R, lin.N, lin.X0, knee, params, fmu)
     if dt:
         K, _, poles = control.dlqr(sys, Qm, Rm)
     else:
