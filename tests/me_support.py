@@ -41,13 +41,8 @@ class ME:
     errors = S.Slave.errors
 
     def start(self, start=None, params=None, t0=0.0, **kw):
-        """Initialisation and the initial event iteration; ends in continuous-time mode."""
-        self.fmu.setupExperiment(startTime=t0)
-        self.set(**(params or {}), **kw)
-        self.fmu.enterInitializationMode()
-        self.set(**(start or {}))
-        self.fmu.exitInitializationMode()
-        self.t = t0
+        """Initialisation (as the CS slave's) and the initial event iteration; ends in continuous-time mode."""
+        S.Slave.start(self, start, params, t0, **kw)
         self.event_iteration()
         self.fmu.enterContinuousTimeMode()
         return self
