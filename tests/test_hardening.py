@@ -318,3 +318,39 @@ def test_model_constants_are_rebuilt_from_the_parameters():
         runs.append(np.concatenate([s.state(), s.real("FzL", "Ekin")]))
         s.free()
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+# ---- the fast paths of the core stay exact -------------------------------------------------
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_flight_ldl_path_agrees_with_a_dense_solve(knee):
+    """Flight forward dynamics (LDL^T of the arrowhead D, inline sin/cos kernels within pi/4, libm
+    beyond) against numpy's dense solve of D X'' = B Gamma - H - Q from the core's own D, H, Q, over
+    angles on both sides of pi/4: agreement to the conditioning of D."""
+    c = S.core(knee)
+    rng = np.random.default_rng(5)
+    B = c.input_matrix()
+    worst = 0.0
+    for k in range(400):
+        span = 0.7 if k % 2 else 3.0                   # all within pi/4, or mostly beyond
+        X = np.concatenate([rng.uniform(-span, span, 7), rng.uniform(-1, 1, 2)])
+        Xd, G = rng.uniform(-5, 5, 9), rng.uniform(-20, 20, 6)
+        D, H, Q = c.dynamics_terms(X, Xd)
+        ref = np.linalg.solve(D, B @ G - H - Q)
+        got = c.forward_dynamics(X, Xd, G)[0]
+        worst = max(worst, np.abs(got - ref).max() / np.abs(ref).max() / np.linalg.cond(D))
+    assert worst < 1e-15
+
+
+def test_inline_sin_cos_match_numpy():
+    """The kinematics use the inline kernels within pi/4: foot corners (a sin/cos of q0 times the sole
+    offsets) match numpy's trigonometry to 1e-15 m at angles just inside and outside pi/4."""
+    c = S.core("CK")
+    X, _ = c.default_state()
+    p = c.params
+    for q0 in (0.3, math.pi / 4 - 1e-12, math.pi / 4 + 1e-12, -0.78, 1.2):
+        X[0] = q0
+        _, _, ankle = c.contact_rows("left", "flat", X)
+        _, _, heel = c.contact_rows("left", "heel", X)
+        want = ankle[:2] + np.array([-p["lp"] * math.cos(q0) + p["hp"] * math.sin(q0),
+                                     -p["lp"] * math.sin(q0) - p["hp"] * math.cos(q0)])
+        np.testing.assert_allclose(heel, want, rtol=0, atol=1e-15)

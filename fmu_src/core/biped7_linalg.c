@@ -132,7 +132,7 @@ int b7_ldl9(const double D[81], double L[81])
         const int o = 3 * b;
         const double d10 = D[9 * (o + 1) + o], d20 = D[9 * (o + 2) + o], d21 = D[9 * (o + 2) + o + 1];
         const double d0 = D[10 * o];
-        double i0, i1, i2, l10, l20, l21, t21, d1, d2;
+        double i0, i1, i2, l10, l20, l21, t21, d1, d2, w[2][3];
         int r;
         if (!(d0 > 0)) return 0;
         i0 = 1 / d0;
@@ -148,19 +148,18 @@ int b7_ldl9(const double D[81], double L[81])
         i2 = 1 / d2;
         L[10 * o] = i0; L[10 * (o + 1)] = i1; L[10 * (o + 2)] = i2;
         L[9 * (o + 1) + o] = l10; L[9 * (o + 2) + o] = l20; L[9 * (o + 2) + o + 1] = l21;
-        for (r = 7; r < 9; r++) {
-            const double w0 = D[9 * r + o];
-            const double w1 = D[9 * r + o + 1] - w0 * l10;
-            const double w2 = D[9 * r + o + 2] - w0 * l20 - w1 * l21;
-            L[9 * r + o] = w0 * i0; L[9 * r + o + 1] = w1 * i1; L[9 * r + o + 2] = w2 * i2;
+        for (r = 0; r < 2; r++) {
+            const double *Dr = D + 9 * (7 + r) + o;
+            double *Lr = L + 9 * (7 + r) + o;
+            w[r][0] = Dr[0];
+            w[r][1] = Dr[1] - w[r][0] * l10;
+            w[r][2] = Dr[2] - w[r][0] * l20 - w[r][1] * l21;
+            Lr[0] = w[r][0] * i0; Lr[1] = w[r][1] * i1; Lr[2] = w[r][2] * i2;
         }
-        /* the leaf's part of the Schur complement: sum_k L_rk w_sk */
-        s77 -= L[63 + o] * D[63 + o] + L[64 + o] * (D[64 + o] - D[63 + o] * l10)
-             + L[65 + o] * (D[65 + o] - D[63 + o] * l20 - (D[64 + o] - D[63 + o] * l10) * l21);
-        s78 -= L[72 + o] * D[63 + o] + L[73 + o] * (D[64 + o] - D[63 + o] * l10)
-             + L[74 + o] * (D[65 + o] - D[63 + o] * l20 - (D[64 + o] - D[63 + o] * l10) * l21);
-        s88 -= L[72 + o] * D[72 + o] + L[73 + o] * (D[73 + o] - D[72 + o] * l10)
-             + L[74 + o] * (D[74 + o] - D[72 + o] * l20 - (D[73 + o] - D[72 + o] * l10) * l21);
+        /* the leaf's part of the Schur complement of the base: sum_k L_rk w_sk */
+        s77 -= L[63 + o] * w[0][0] + L[64 + o] * w[0][1] + L[65 + o] * w[0][2];
+        s78 -= L[72 + o] * w[0][0] + L[73 + o] * w[0][1] + L[74 + o] * w[0][2];
+        s88 -= L[72 + o] * w[1][0] + L[73 + o] * w[1][1] + L[74 + o] * w[1][2];
     }
     {
         const double d6 = D[60];
