@@ -53,8 +53,20 @@ def build(name, flags):
     return exe
 
 
+def sanitizers_available():
+    """The compiler links a trivial program with ASan + UBSan (a CI image may lack their runtimes)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    probe = OUT / "probe.c"
+    probe.write_text("int main(void) { return 0; }\n")
+    r = subprocess.run(["cc", *SANITIZE, "-o", str(OUT / "probe"), str(probe)], capture_output=True, text=True)
+    return r.returncode == 0, r.stderr
+
+
 @pytest.fixture(scope="module")
 def asan():
+    ok, why = sanitizers_available()
+    if not ok:
+        pytest.skip(f"the C compiler cannot build with ASan + UBSan here (sanitizer checks NOT run): {why[-300:]}")
     return build("drive_asan", ["-O1", *SANITIZE])
 
 
