@@ -3,19 +3,13 @@
  * (a virtual machine's timings are noisy; the minimum is the repeatable one).
  * Built and run by benchmarks/run_benchmarks.py, which prints the ratios against Pinocchio. */
 #include "biped7.h"
+#include "bench_util.h"   /* bench_now */
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 int main(int argc, char **argv)
 {
@@ -36,13 +30,13 @@ int main(int argc, char **argv)
             double best = 1e30;
             int rep;
             for (rep = 0; rep < 5; rep++) {
-                double t0 = now();
+                double t0 = bench_now();
                 for (i = 0; i < n; i++) {
                     X[6] = 1e-9 * (double)(i & 1023);
                     b7_dynamics_terms(&m, X, Xd, D, H, Q);
                     sink += D[10] + H[3];
                 }
-                best = fmin(best, now() - t0);
+                best = fmin(best, bench_now() - t0);
             }
             printf("%s terms %.1f\n", b7_knee_name((b7_knee)knee), 1e9 * best / n);
         }
@@ -51,13 +45,13 @@ int main(int argc, char **argv)
             double best = 1e30;
             int rep;
             for (rep = 0; rep < 5; rep++) {
-                double t0 = now();
+                double t0 = bench_now();
                 for (i = 0; i < n; i++) {
                     X[6] = 1e-9 * (double)(i & 1023);
                     b7_forward_dynamics(&m, X, Xd, G, modes[mi][0], modes[mi][1], &r, NULL, 0);
                     sink += r.Xdd[0];
                 }
-                best = fmin(best, now() - t0);
+                best = fmin(best, bench_now() - t0);
             }
             printf("%s %s %.1f\n", b7_knee_name((b7_knee)knee), names[mi], 1e9 * best / n);
         }

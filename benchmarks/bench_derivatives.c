@@ -6,17 +6,11 @@
  *     cc -std=c99 -O2 -Ifmu_src/core benchmarks/bench_derivatives.c fmu_src/core/biped7*.c -lm -o build/bench_derivatives
  *     build/bench_derivatives [n] */
 #include "biped7.h"
+#include "bench_util.h"   /* bench_now */
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 int main(int argc, char **argv)
 {
@@ -39,7 +33,7 @@ int main(int argc, char **argv)
             for (which = 0; which < 3; which++) {
                 const long cnt = which == 2 ? n / 10 : n;
                 for (rep = 0; rep < 5; rep++) {
-                    double t0 = now(), t;
+                    double t0 = bench_now(), t;
                     long k;
                     for (k = 0; k < cnt; k++) {
                         if (which == 0) {
@@ -56,7 +50,7 @@ int main(int argc, char **argv)
                             sink += J1[3] + J2[5] + J3[7];
                         }
                     }
-                    t = (now() - t0) / cnt * 1e9;
+                    t = (bench_now() - t0) / cnt * 1e9;
                     if (t < best[which]) best[which] = t;
                 }
             }

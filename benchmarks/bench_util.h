@@ -11,7 +11,7 @@
 
 #define BENCH_REPEATS 5   /* best of 5: a virtual machine's timings are noisy, the minimum repeats */
 
-static double bench_now(void)
+static inline double bench_now(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
@@ -29,7 +29,7 @@ typedef struct {
     double Xd_flat2[9];    /* Xd projected onto both feet's flat contacts */
 } bench_state;
 
-static void bench_read(FILE *fp, double *v, int n, const char *what)
+static inline void bench_read(FILE *fp, double *v, int n, const char *what)
 {
     int i;
     for (i = 0; i < n; i++)
@@ -39,7 +39,7 @@ static void bench_read(FILE *fp, double *v, int n, const char *what)
         }
 }
 
-static void bench_load_state(const char *path, bench_state *s)
+static inline void bench_load_state(const char *path, bench_state *s)
 {
     FILE *fp = fopen(path, "r");
     double n;
@@ -64,7 +64,7 @@ static void bench_load_state(const char *path, bench_state *s)
 }
 
 /* y = T x (n x 9 times 9) */
-static void bench_map(const bench_state *s, const double x[9], double *y)
+static inline void bench_map(const bench_state *s, const double x[9], double *y)
 {
     int i, j;
     for (i = 0; i < s->n; i++) {
@@ -74,7 +74,7 @@ static void bench_map(const bench_state *s, const double x[9], double *y)
 }
 
 /* max_ij |(T^T M T)_ij - D_ij|, M dense n x n row-major (symmetric) */
-static double bench_mass_error(const bench_state *s, const double *M, const double D[81])
+static inline double bench_mass_error(const bench_state *s, const double *M, const double D[81])
 {
     double err = 0;
     int a, b, i, j;

@@ -18,3 +18,12 @@ def built_fmu():
     path = default_fmu_path()
     assert path.is_file(), f"FMU not built ({path}): run ./build.sh fmu"
     return path
+
+
+def missing_tool(reason):
+    """A check tool (sanitizer runtime, valgrind) is missing: in CI (CI set, as .ci/run runs) that is a
+    failure, since the check would silently vanish there; on a developer's machine a visible skip."""
+    import os
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason} (CI must run this check)")
+    pytest.skip(reason)

@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import missing_tool
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "fmu_src" / "core"
@@ -50,8 +51,7 @@ int main(void) {
 
 def test_contact_code_is_clean_under_asan_and_ubsan(tmp_path):
     cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        pytest.skip("no C compiler")
+    assert cc is not None, "no C compiler (the project needs one: ./build.sh builds the FMU with it)"
     src = tmp_path / "drop.c"
     src.write_text(DRIVER)
     exe = tmp_path / "drop"
@@ -60,7 +60,7 @@ def test_contact_code_is_clean_under_asan_and_ubsan(tmp_path):
     build = subprocess.run([cc, *flags, f"-I{CORE}", str(src), *map(str, sorted(CORE.glob("*.c"))), "-lm",
                             "-o", str(exe)], capture_output=True, text=True)
     if build.returncode != 0 and "sanitize" in build.stderr:
-        pytest.skip(f"the compiler has no sanitizers: {build.stderr[:200]}")
+        missing_tool(f"the compiler has no sanitizers: {build.stderr[:200]}")
     assert build.returncode == 0, build.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300,
                          env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"})

@@ -204,13 +204,19 @@ def test_friction_exceeded_is_flagged_and_warned_once():
     s.free()
 
 
-def test_cascade_is_an_error_naming_foot_corner_time_and_count():
+def tilted_drop_slave():
+    """CK, zero torques, both feet tilted 0.05 rad, lowest corner 5 cm above the ground: a limp drop
+    that soon becomes ill-posed (the policy's and the guard's case)."""
     core = S.core("CK")
     X, Xd = core.default_state()
     X[0] = X[5] = 0.05
     z, _ = core.corners(X)
-    s = auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
-                   contact_left="none", contact_right="none")
+    return auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
+                      contact_left="none", contact_right="none")
+
+
+def test_cascade_is_an_error_naming_foot_corner_time_and_count():
+    s = tilted_drop_slave()
     with pytest.raises(FMICallException):
         for _ in range(10):
             s.step(0.1)
@@ -223,12 +229,7 @@ def test_cascade_is_an_error_naming_foot_corner_time_and_count():
 
 
 def test_ill_posed_policy_is_warned_once_per_stretch():
-    core = S.core("CK")
-    X, Xd = core.default_state()
-    X[0] = X[5] = 0.05
-    z, _ = core.corners(X)
-    s = auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
-                   contact_left="none", contact_right="none")
+    s = tilted_drop_slave()
     for _ in range(200):
         s.step()
     w = [m for m in s.warnings() if "frictionless impact" in m]

@@ -16,6 +16,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from conftest import missing_tool
 
 import fmu_support as S
 
@@ -67,7 +68,7 @@ def sanitizers_available():
 def asan():
     ok, why = sanitizers_available()
     if not ok:
-        pytest.skip(f"the C compiler cannot build with ASan + UBSan here (sanitizer checks NOT run): {why[-300:]}")
+        missing_tool(f"the C compiler cannot build with ASan + UBSan here (sanitizer checks NOT run): {why[-300:]}")
     return build("drive_asan", ["-O1", *SANITIZE])
 
 
@@ -112,7 +113,7 @@ def test_random_call_sequences_under_sanitizers(asan):
 
 def test_valgrind_memcheck(plain):
     if shutil.which("valgrind") is None:
-        pytest.skip("valgrind is not installed: memcheck of the C driver NOT run")
+        missing_tool("valgrind is not installed: memcheck of the C driver NOT run")
     vg = ["valgrind", "-q", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=all",
           "--show-leak-kinds=all"]
     # the per-call limit and the watchdog scaled by valgrind's slowdown (a legitimate 1 s doStep of a
