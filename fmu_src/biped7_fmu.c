@@ -10,7 +10,8 @@
  *                               logged as a warning), then the outputs (b7_sim_outputs)
  *   fmi2DoStep                  b7_sim_step over the communication step (DOPRI5 with step
  *                               control, positions and velocities projected onto the contacts
- *                               after every internal step), then the outputs at the new point
+ *                               after every internal step), then the forward dynamics at the new
+ *                               point (failure, contact warnings); the other outputs when read
  *   contact_left/right changed  at once, at the current communication point, by the fmi2SetInteger
  *   after initialisation        call that changes them (both feet of one call switch together):
  *                               b7_sim_set_contacts (an added contact must stand on the ground
@@ -226,13 +227,53 @@ int fmu_model_check_value(const fmu_instance *inst, const fmu_var *v, double val
 }
 
 /* ---- outputs ---------------------------------------------------------------------------- */
-/* The outputs at s; with track set, a stretch of redundant contacts is logged once. On failure
- * the reason is written to why (the caller logs it with its context). */
+/* What the contact forces fd at s say, with track set (an accepted state): a stretch of redundant
+ * contacts or of a foot needing more than friction (contact_auto) is logged once. */
+static fmi2Status contact_warnings(fmu_instance *inst, const b7_sim *s, const b7_fd_result *fd, int track)
+{
+    fmu_model_data *d = &inst->data;
+    fmi2Status status = fmi2OK;
+    d->forces_unique = !fd->redundant;
+    if (track && fd->redundant && !d->redundant_reported) {
+        fmu_log(inst, fmi2Warning, "logStatusWarning",
+                "t = %s: the contact forces are not unique in mode (left %s, right %s): the %d contact rows have "
+                "rank %d; the accelerations are unique, the forces reported are the minimum-norm ones "
+                "(forces_unique = false until the rows are independent again)",
+                shortest_num(s->t).s, kind_name(s->ct.kind[0]), kind_name(s->ct.kind[1]), fd->nrows, fd->rank);
+        d->redundant_reported = 1;
+        status = fmi2Warning;
+    } else if (track && !fd->redundant) {
+        d->redundant_reported = 0;
+    }
+    if (track && d->o.contact_auto) {
+        int f;
+        for (f = 0; f < 2; f++) {
+            const double *F = fd->F + 3 * f;
+            const int slip = s->ct.kind[f] != B7_NONE && fabs(F[0]) > d->m.p.mu * F[1];
+            if (slip && !d->friction_reported[f]) {
+                fmu_log(inst, fmi2Warning, "logStatusWarning",
+                        "t = %s: the %s foot (%s) needs |Fx| = %.6g N > mu Fz = %.6g N: it would slide; the model has no "
+                        "sliding, the foot keeps sticking (contact_ok_%s = false until friction suffices again)",
+                        shortest_num(s->t).s, f ? "right" : "left", kind_name(s->ct.kind[f]), fabs(F[0]),
+                        d->m.p.mu * F[1], f ? "R" : "L");
+                d->friction_reported[f] = 1;
+                status = fmi2Warning;
+            } else if (!slip) {
+                d->friction_reported[f] = 0;
+            }
+        }
+    }
+    d->solver_steps = s->n_steps > 2147483647L ? 2147483647 : (int)s->n_steps;
+    d->solver_rejected = s->n_rejected > 2147483647L ? 2147483647 : (int)s->n_rejected;
+    return status;
+}
+
+/* The outputs at s; with track set, the warnings of contact_warnings. On failure the reason is
+ * written to why (the caller logs it with its context). */
 static fmi2Status outputs_at(fmu_instance *inst, const b7_sim *s, int track, char *why, size_t n)
 {
     fmu_model_data *d = &inst->data;
     char reason[B7_REASON_LEN];
-    fmi2Status status = fmi2OK;
     b7_outputs out;
     b7_status st;
     memset(&out, 0, sizeof out);   /* padding too: serialised states are deterministic */
@@ -253,39 +294,7 @@ static fmi2Status outputs_at(fmu_instance *inst, const b7_sim *s, int track, cha
                  kind_name(s->ct.kind[1]), reason);
         return fmi2Error;
     }
-    d->forces_unique = !d->out.fd.redundant;
-    if (track && d->out.fd.redundant && !d->redundant_reported) {
-        fmu_log(inst, fmi2Warning, "logStatusWarning",
-                "t = %s: the contact forces are not unique in mode (left %s, right %s): the %d contact rows have "
-                "rank %d; the accelerations are unique, the forces reported are the minimum-norm ones "
-                "(forces_unique = false until the rows are independent again)",
-                shortest_num(s->t).s, kind_name(s->ct.kind[0]), kind_name(s->ct.kind[1]), d->out.fd.nrows, d->out.fd.rank);
-        d->redundant_reported = 1;
-        status = fmi2Warning;
-    } else if (track && !d->out.fd.redundant) {
-        d->redundant_reported = 0;
-    }
-    if (track && d->o.contact_auto) {
-        int f;
-        for (f = 0; f < 2; f++) {
-            const double *F = d->out.fd.F + 3 * f;
-            const int slip = s->ct.kind[f] != B7_NONE && fabs(F[0]) > d->m.p.mu * F[1];
-            if (slip && !d->friction_reported[f]) {
-                fmu_log(inst, fmi2Warning, "logStatusWarning",
-                        "t = %s: the %s foot (%s) needs |Fx| = %.6g N > mu Fz = %.6g N: it would slide; the model has no "
-                        "sliding, the foot keeps sticking (contact_ok_%s = false until friction suffices again)",
-                        shortest_num(s->t).s, f ? "right" : "left", kind_name(s->ct.kind[f]), fabs(F[0]),
-                        d->m.p.mu * F[1], f ? "R" : "L");
-                d->friction_reported[f] = 1;
-                status = fmi2Warning;
-            } else if (!slip) {
-                d->friction_reported[f] = 0;
-            }
-        }
-    }
-    d->solver_steps = s->n_steps > 2147483647L ? 2147483647 : (int)s->n_steps;
-    d->solver_rejected = s->n_rejected > 2147483647L ? 2147483647 : (int)s->n_rejected;
-    return status;
+    return contact_warnings(inst, s, &d->out.fd, track);
 }
 
 /* Not initialised yet: the state fmi2ExitInitializationMode will make of the start values (model
@@ -539,10 +548,11 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
 {
     fmu_model_data *d = &inst->data;
     const b7_sim before = d->sim;
-    char reason[B7_REASON_LEN], why[2 * B7_REASON_LEN];
+    char reason[B7_REASON_LEN];
     fmi2Status status;
     int i;
     b7_event_log log;
+    b7_fd_result fd;
     const double imp_before[B7_MAXROWS] = {before.impulse[0], before.impulse[1], before.impulse[2],
                                            before.impulse[3], before.impulse[4], before.impulse[5]};
     b7_status st = b7_sim_step_events(&d->m, &d->sim, &d->o, h, d->o.contact_auto ? &log : NULL, reason, sizeof reason);
@@ -560,14 +570,18 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
                         shortest_num(before.t).s, h, name_at(off), v);
         }
     }
+    /* The dynamics at the new point, now: a state they fail at fails the step, and the contact
+     * warnings come from its forces (in flight they are the step's last stage, no new evaluation;
+     * on contacts the next step's first). The other outputs are computed when read. */
     d->outputs_stale = 1;
-    status = update_outputs(inst, why, sizeof why);
-    if (status > fmi2Warning) {
+    st = b7_sim_forward_dynamics(&d->m, &d->sim, &fd, reason, sizeof reason);
+    if (st != B7_OK) {
         d->sim = before;
-        d->outputs_stale = 1;
-        return fail(inst, "fmi2DoStep from t = %s over %g s: the new state cannot be evaluated, state kept: %s",
-                    shortest_num(before.t).s, h, why);
+        return fail(inst, "fmi2DoStep from t = %s over %g s: the new state cannot be evaluated, state kept: outputs at "
+                    "t = %s in mode (left %s, right %s): %s", shortest_num(before.t).s, h, shortest_num(d->sim.t + h).s,
+                    kind_name(d->sim.ct.kind[0]), kind_name(d->sim.ct.kind[1]), reason);
     }
+    status = contact_warnings(inst, &d->sim, &fd, 1);
     if (d->o.contact_auto) {
         const fmi2Status st_ev = log_events(inst, &log);
         if (st_ev > status) status = st_ev;
@@ -859,6 +873,7 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
             return 0;
         }
     d->outputs_stale = 1;   /* the outputs are recomputed from the state, never taken from the blob */
+    d->sim.fd_valid = 0;    /* and so is the integrator's cache of the dynamics */
     if (!d->initialized) return 1;   /* start values: checked by fmi2ExitInitializationMode as when set */
     /* the model constants come from the parameters, not from the blob */
     if (b7_model_init(&m, (b7_knee)d->knee, &d->p, reason, sizeof reason) != B7_OK) {

@@ -198,6 +198,14 @@ typedef struct {
     double impulse[B7_MAXROWS]; /* impulses of the latest impact (layout of F) */
     double ind[B7_NCORNERS];   /* event indicators at the end of the last call (with its torques) */
     int ind_valid;              /* ind may serve as the start values of the next call */
+    /* The forward dynamics at (fd_X, fd_Xd, fd_Gamma) in mode fd_kind, kept while those are the
+     * state's (b7_sim_forward_dynamics): the last DOPRI5 stage of a step whose end state no projection
+     * moved is the first stage of the next step and the outputs' dynamics (bit-identical reuse). A
+     * cache only: fd_valid = 0 is always correct (a restored FMU state clears it). */
+    b7_fd_result fd;
+    double fd_X[B7_NX], fd_Xd[B7_NX], fd_Gamma[B7_NU];
+    int fd_kind[2];
+    int fd_valid;
 } b7_sim;
 
 /* Outputs at the current state (INTERFACE.md "Outputs"). */
@@ -224,7 +232,11 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
 /* Integrates over [t, t + h] with the torques held at s->Gamma. On error s is left unchanged. */
 b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, double h,
                       char *reason, size_t reason_len);
+/* The outputs at s (the forward dynamics from s's cache when it holds them). */
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t reason_len);
+/* b7_forward_dynamics at s's state, torques and mode: from s's cache when it holds that evaluation
+ * (after a step in flight, always), else evaluated and cached in s. */
+b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *out, char *reason, size_t reason_len);
 
 /* ---- automatic contact (biped7_contact.c) ------------------------------------------------ */
 /* A foot's mode is its set of active sole corners: flat = heel + toe, heel, toe, none (corner and

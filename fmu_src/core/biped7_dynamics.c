@@ -271,13 +271,12 @@ typedef struct {
     b7_stack S;
 } b7_eval;
 
-static b7_status eval_setup(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
-                            b7_contact left, b7_contact right, int need_hq, b7_eval *e,
-                            char *reason, size_t n)
+/* the set-up of inputs already checked (kinds valid, X and Xd finite) */
+static b7_status eval_setup_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                    b7_contact left, b7_contact right, int need_hq, b7_eval *e,
+                                    char *reason, size_t n)
 {
-    b7_status st = b7_check_input(left, right, X, Xd, reason, n);
     int i;
-    if (st != B7_OK) return st;
     b7_trig_eval(m, X, &e->t);
     if (need_hq) {
         double H[B7_NX], Q[B7_NX];
@@ -291,19 +290,28 @@ static b7_status eval_setup(const b7_model *m, const double X[B7_NX], const doub
     return B7_OK;
 }
 
-b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
-                              const double Gamma[B7_NU], b7_contact left, b7_contact right,
-                              b7_fd_result *out, char *reason, size_t n)
+static b7_status eval_setup(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                            b7_contact left, b7_contact right, int need_hq, b7_eval *e,
+                            char *reason, size_t n)
+{
+    const b7_status st = b7_check_input(left, right, X, Xd, reason, n);
+    return st == B7_OK ? eval_setup_trusted(m, X, Xd, left, right, need_hq, e, reason, n) : st;
+}
+
+/* The forward dynamics of inputs known to be valid (kinds, finite X, Xd, Gamma): the integrator's
+ * stages (biped7_sim.c), whose states are finite combinations of checked ones; their outputs are
+ * checked here as always (non-finite accelerations are an error). */
+b7_status b7_forward_dynamics_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                      const double Gamma[B7_NU], b7_contact left, b7_contact right,
+                                      b7_fd_result *out, char *reason, size_t n)
 {
     b7_eval e;
     double r[B7_NX], c[B7_MAXROWS], lam[B7_MAXROWS];
     int i;
-    b7_status st = all_finite(Gamma, B7_NU) ? B7_OK : check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
-    if (st == B7_OK && left == B7_NONE && right == B7_NONE) {
+    b7_status st;
+    if (left == B7_NONE && right == B7_NONE) {
         /* flight, the hot case: D X'' = B Gamma - H - Q by LDL^T (no constraint rows, no Cholesky) */
         double H[B7_NX], Q[B7_NX], L[81];
-        st = b7_check_input(left, right, X, Xd, reason, n);
-        if (st != B7_OK) return st;
         b7_trig_eval(m, X, &e.t);
         b7_terms_from_trig(m, &e.t, Xd, e.D, H, Q);
         if (!b7_ldl9(e.D, L)) return singular(reason, n, "inertia matrix D not positive definite", left, right, X);
@@ -315,7 +323,7 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
         out->nrows = out->rank = out->redundant = 0;
         return B7_OK;
     }
-    if (st == B7_OK) st = eval_setup(m, X, Xd, left, right, 1, &e, reason, n);
+    st = eval_setup_trusted(m, X, Xd, left, right, 1, &e, reason, n);
     if (st != B7_OK) return st;
     /* r = B Gamma - H - Q;  c = -A_c' X' */
     b7_apply_input(m, Gamma, r);
@@ -328,6 +336,15 @@ b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const do
     out->nrows = e.S.n;
     out->redundant = out->rank < e.S.n;
     return B7_OK;
+}
+
+b7_status b7_forward_dynamics(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                              const double Gamma[B7_NU], b7_contact left, b7_contact right,
+                              b7_fd_result *out, char *reason, size_t n)
+{
+    b7_status st = all_finite(Gamma, B7_NU) ? B7_OK : check_finite(Gamma, B7_NU, "Gamma", NULL, reason, n);
+    if (st == B7_OK) st = b7_check_input(left, right, X, Xd, reason, n);
+    return st == B7_OK ? b7_forward_dynamics_trusted(m, X, Xd, Gamma, left, right, out, reason, n) : st;
 }
 
 b7_status b7_inverse_dynamics(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],

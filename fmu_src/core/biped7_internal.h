@@ -27,6 +27,11 @@ void b7_leg_eval(const b7_model *m, const b7_trig *t, const double X[B7_NX], con
 /* The contact kinds are valid and X (and Xd, if not NULL) finite; the reason names the culprit. */
 b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX], const double *Xd,
                          char *reason, size_t n);
+/* b7_forward_dynamics without the checks of its inputs (valid kinds, finite X, Xd, Gamma: the
+ * caller's guarantee); the outputs are checked as there. */
+b7_status b7_forward_dynamics_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                      const double Gamma[B7_NU], b7_contact left, b7_contact right,
+                                      b7_fd_result *out, char *reason, size_t n);
 int b7_contact_rows_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                          int foot, b7_contact kind, double *A, double *adot, double *c);
 

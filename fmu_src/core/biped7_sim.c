@@ -158,15 +158,65 @@ b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options
     return B7_OK;
 }
 
-static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, double *dy, double *F,
+/* dy = [X', X''] at y = [X, X'] with s's torques and mode; the whole result in *fd_out (may be NULL).
+ * The step's states are finite combinations of the checked start and of checked accelerations, and
+ * its torques and mode were checked when it began: the stages skip the input checks (a non-finite
+ * stage, by overflow, fails the evaluation; the reason is then the checked call's). */
+static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, double *dy, b7_fd_result *fd_out,
                        char *reason, size_t n)
 {
     b7_fd_result fd;
-    b7_status st = b7_forward_dynamics(m, y, y + B7_NX, s->Gamma, s->ct.kind[0], s->ct.kind[1], &fd, reason, n);
-    if (st != B7_OK) return st;
+    b7_fd_result *r = fd_out ? fd_out : &fd;
+    b7_status st = b7_forward_dynamics_trusted(m, y, y + B7_NX, s->Gamma, s->ct.kind[0], s->ct.kind[1], r, reason, n);
+    if (st != B7_OK) {
+        /* the checked call names a non-finite state, if that is the cause */
+        const b7_status st2 = b7_forward_dynamics(m, y, y + B7_NX, s->Gamma, s->ct.kind[0], s->ct.kind[1], r, reason, n);
+        return st2 != B7_OK ? st2 : st;
+    }
     memcpy(dy, y + B7_NX, B7_NX * sizeof dy[0]);
-    memcpy(dy + B7_NX, fd.Xdd, B7_NX * sizeof dy[0]);
-    if (F) memcpy(F, fd.F, sizeof fd.F);
+    memcpy(dy + B7_NX, r->Xdd, B7_NX * sizeof dy[0]);
+    return B7_OK;
+}
+
+/* ---- the forward dynamics cache of b7_sim (b7_sim.fd) -------------------------------------- */
+/* s->fd holds the forward dynamics at s's current state, torques and mode (compared bit for bit:
+ * a miss only costs an evaluation) */
+static int fd_cached(const b7_sim *s)
+{
+    return s->fd_valid == 1 && s->fd_kind[0] == (int)s->ct.kind[0] && s->fd_kind[1] == (int)s->ct.kind[1] &&
+           memcmp(s->fd_X, s->X, sizeof s->X) == 0 && memcmp(s->fd_Xd, s->Xd, sizeof s->Xd) == 0 &&
+           memcmp(s->fd_Gamma, s->Gamma, sizeof s->Gamma) == 0;
+}
+
+/* fd is the forward dynamics at s's current state, torques and mode: keep it */
+static void fd_store(b7_sim *s, const b7_fd_result *fd)
+{
+    /* member by member: the padding of s stays as initialised (serialised FMU states are hashed) */
+    memcpy(s->fd.Xdd, fd->Xdd, sizeof fd->Xdd);
+    memcpy(s->fd.F, fd->F, sizeof fd->F);
+    s->fd.nrows = fd->nrows;
+    s->fd.rank = fd->rank;
+    s->fd.redundant = fd->redundant;
+    memcpy(s->fd_X, s->X, sizeof s->X);
+    memcpy(s->fd_Xd, s->Xd, sizeof s->Xd);
+    memcpy(s->fd_Gamma, s->Gamma, sizeof s->Gamma);
+    s->fd_kind[0] = (int)s->ct.kind[0];
+    s->fd_kind[1] = (int)s->ct.kind[1];
+    s->fd_valid = 1;
+}
+
+b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *out, char *reason, size_t n)
+{
+    b7_fd_result fd;
+    b7_status st;
+    if (fd_cached(s)) {
+        if (out) *out = s->fd;
+        return B7_OK;
+    }
+    st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &fd, reason, n);
+    if (st != B7_OK) return st;
+    fd_store(s, &fd);
+    if (out) *out = fd;
     return B7_OK;
 }
 
@@ -185,7 +235,10 @@ static const double d1 = -12715105075.0 / 11282082432.0, d3 = 87487479700.0 / 32
                     d4 = -10690763975.0 / 1880347072.0, d5 = 701980252875.0 / 199316789632.0,
                     d6 = -1453857185.0 / 822651844.0, d7 = 69997945.0 / 29380423.0;
 
-typedef struct { double k1[NY], k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], k7[NY], y5[NY], F7[B7_MAXROWS]; } dp_work;
+typedef struct {
+    double k1[NY], k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], k7[NY], y5[NY];
+    b7_fd_result fd7;   /* the forward dynamics of k7 (its contact forces feed the event indicators) */
+} dp_work;
 
 /* One Dormand-Prince step of size h from y: the stages, y5 and the scaled error norm. k1_ready:
  * K->k1 already holds the derivative at y (a retry after a rejection, or the last accepted step's k7
@@ -214,11 +267,12 @@ static b7_status dp_attempt(const b7_model *m, b7_sim *w, const double *y, doubl
 #undef STAGE
     for (i = 0; i < NY; i++)
         K->y5[i] = y[i] + h * (b1 * K->k1[i] + b3 * K->k3[i] + b4 * K->k4[i] + b5 * K->k5[i] + b6 * K->k6[i]);
-    if ((st = deriv(m, w, K->y5, K->k7, K->F7, reason, n)) != B7_OK) return st;
+    if ((st = deriv(m, w, K->y5, K->k7, &K->fd7, reason, n)) != B7_OK) return st;
     w->n_eval++;
     for (i = 0; i < NY; i++) {
         const double ei = h * (e1 * K->k1[i] + e3 * K->k3[i] + e4 * K->k4[i] + e5 * K->k5[i] + e6 * K->k6[i] + e7 * K->k7[i]);
-        const double sc = tol * (1 + fmax(fabs(y[i]), fabs(K->y5[i])));
+        const double a0 = fabs(y[i]), a1 = fabs(K->y5[i]);
+        const double sc = tol * (1 + (a0 > a1 ? a0 : a1));
         err += (ei / sc) * (ei / sc);
     }
     *err_out = sqrt(err / NY);
@@ -309,6 +363,8 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
             b7_reason(reason, n, "Gamma%d = %g: not a finite number", i + 1, w.Gamma[i]);
             return B7_ERR_INPUT;
         }
+    /* the mode and the start state, once: the stages evaluate without checks (deriv) */
+    if ((st = b7_check_input(w.ct.kind[0], w.ct.kind[1], w.X, w.Xd, reason, n)) != B7_OK) return st;
     memcpy(y, w.X, sizeof w.X);
     memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
     /* the indicators at the start: those the last call ended with (a changed torque that turns a
@@ -316,6 +372,12 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
     if (autoc) {
         if (w.ind_valid) memcpy(g0, w.ind, sizeof g0);
         else if ((st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+    }
+    /* the first stage from the cache: the last stage of the previous call when nothing changed since */
+    if (fd_cached(&w)) {
+        memcpy(K.k1, w.Xd, sizeof w.Xd);
+        memcpy(K.k1 + B7_NX, w.fd.Xdd, sizeof w.fd.Xdd);
+        k1_state = 1;
     }
     hprop = w.h > 0 ? w.h : 0.1 * o->max_step;   /* proposed step, carried across calls */
     while (w.t < t_end) {
@@ -351,7 +413,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
             if (autoc) {
                 double g1[B7_NCORNERS], thr[B7_NCORNERS];
                 int c, cross = 0;
-                b7_event_indicators_F(m, K.y5, &w.ct, K.F7, g1);
+                b7_event_indicators_F(m, K.y5, &w.ct, K.fd7.F, g1);
                 /* A free corner that starts at the ground (just released or sliding, |z| <= B7_TOUCH_TOL)
                  * touches down when it goes B7_TOUCH_TOL below where it started (and below 0):
                  * round-off of a release makes no event, and such events are at least a fall of
@@ -493,6 +555,8 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         memcpy(w.ind, g0, sizeof w.ind);
         w.ind_valid = 1;
     }
+    /* the last stage is the dynamics at the end state when no projection or event moved it */
+    if (k1_state == 2) fd_store(&w, &K.fd7);
     *s = w;
     return B7_OK;
 fail:
@@ -507,8 +571,11 @@ fail:
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t n)
 {
     int f;
-    b7_status st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &out->fd, reason, n);
-    if (st != B7_OK) return st;
+    if (fd_cached(s)) out->fd = s->fd;
+    else {
+        const b7_status st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &out->fd, reason, n);
+        if (st != B7_OK) return st;
+    }
     b7_kinematics_eval(m, s->X, s->Xd, &out->kin);
     for (f = 0; f < 2; f++) {
         out->cop_defined[f] = b7_center_of_pressure(m, s->X, f, s->ct.kind[f], out->fd.F + 3 * f, &out->xCoP[f]);

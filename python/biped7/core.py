@@ -84,7 +84,8 @@ class _Sim(C.Structure):
                 ("ct", _Contacts), ("h", C.c_double), ("n_steps", C.c_long),
                 ("n_rejected", C.c_long), ("n_eval", C.c_long), ("event_count", C.c_long),
                 ("last_event_time", C.c_double), ("impulse", _d(MAXROWS)), ("ind", _d(4)),
-                ("ind_valid", C.c_int)]
+                ("ind_valid", C.c_int), ("fd", _FD), ("fd_X", _d(NX)), ("fd_Xd", _d(NX)),
+                ("fd_Gamma", _d(NU)), ("fd_kind", C.c_int * 2), ("fd_valid", C.c_int)]
 
 
 class _Outputs(C.Structure):
