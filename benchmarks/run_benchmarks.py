@@ -123,6 +123,13 @@ MJ_JOINTS = [("xH", {7: 1}), ("zH", {8: 1}), ("q6", {6: 1}),
              ("hip_right", {3: 1, 6: -1}), ("knee_right", {4: 1, 3: -1}), ("ankle_right", {5: 1, 4: -1})]
 
 
+# Stiff welds: the time constant of two 1 ms steps (MuJoCo's smallest stable choice) and an impedance
+# near 1, so that a welded foot holds as the FMU's exact contact does (with MuJoCo's default soft welds
+# the stance gives way: after 0.2 s standing the folding knees are 25 % ahead of the exact model's).
+# The constraint's cost is the same either way.
+WELD_SOLREF, WELD_SOLIMP = "0.002 1", "0.9999 0.99999 0.001"
+
+
 def mjcf_ck(p):
     """The CK biped as MJCF, from the parameters (model_spec section 1).
 
@@ -170,8 +177,8 @@ def mjcf_ck(p):
     </body>
   </worldbody>
   <equality>
-    <weld name="flat_left" body1="foot_left"/>
-    <weld name="flat_right" body1="foot_right"/>
+    <weld name="flat_left" body1="foot_left" solref="{WELD_SOLREF}" solimp="{WELD_SOLIMP}"/>
+    <weld name="flat_right" body1="foot_right" solref="{WELD_SOLREF}" solimp="{WELD_SOLIMP}"/>
   </equality>
 </mujoco>
 """
@@ -261,7 +268,8 @@ def mujoco_peer(n, core, state):
              r["mj_forward_flat2"])]
     notes = [f"MuJoCo {version}; weld: {int(r['flat_nefc'])} constraint rows (3 of them out of the plane), "
              f"{int(r['flat_solver_niter'])} Newton iteration(s)",
-             f"soft weld (default solref/solimp) vs exact contact: |qacc - T X''| / |X''| = "
+             f"weld (solref {WELD_SOLREF}, solimp {WELD_SOLIMP}: stiff, still soft) vs exact contact: "
+             f"|qacc - T X''| / |X''| = "
              f"{r['flat_soft_vs_exact']:.2e} (a different model of the contact, not an error)"]
     return "MuJoCo", checks, rows, notes
 
@@ -276,6 +284,10 @@ def fmu_build_flags():
     src = ROOT / "fmu_src"
     inc = [src, src / "core", src / "fmi", gen, Path(fmpy.__file__).resolve().parent / "c-code"]
     return [a for d in inc for a in ("-I", d)], [src / "fmi" / n for n in ("fmi2_common.c", "fmi2_cs.c", "fmi2_me.c")] + [src / "biped7_fmu.c"]
+
+
+STEP_CASES = (("flight", "flight, torques held (feet spin up)"), ("ballistic", "flight, no torques"),
+              ("single", "one flat foot, no torques"), ("double", "two flat feet"))
 
 
 def step_peer(n, core, state, steps=200):
@@ -295,14 +307,19 @@ def step_peer(n, core, state, steps=200):
                          capture_output=True, text=True, check=True).stdout
     r = parse(out)
     # the same robot in flight: after 200 steps the FMU and MuJoCo's RK4 agree to well below the motion
-    checks = {"flight, 0.2 s: |T X_fmu - qpos_RK4| / motion": (r["flight_end_diff_rk4"] / r["flight_motion"], 1e-4)}
+    checks = {f"{case}, 0.2 s: |T X_fmu - qpos_RK4| / motion": (r[f"{case}_end_diff_rk4"] / r[f"{case}_motion"], tol)
+              for case, tol in (("flight", 1e-4), ("ballistic", 1e-4), ("single", 1e-3), ("double", 1e-3))}
     rows = []
-    for case, what in (("flight", "flight"), ("double", "two flat feet")):
+    for case, what in STEP_CASES:
         for integ in ("rk4", "euler"):
             rows.append((f"{what}: FMU doStep 1 ms vs mj_step 1 ms {integ.upper()}", r[f"{case}_fmu_us"] * 1e3,
                          r[f"{case}_mj_{integ}_us"] * 1e3))
-    notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5; FMU internal steps per 1 ms step: "
-             f"flight {r['flight_internal_steps']:.2f}, double support {r['double_internal_steps']:.2f} "
+    for case, what in STEP_CASES:
+        rows.append((f"RK {what}: RK FMU doStep 1 ms vs mj_step 1 ms EULER, CK robot", r[f"{case}_fmu_rk_us"] * 1e3,
+                     r[f"{case}_mj_euler_us"] * 1e3))
+    per = ", ".join(f"{what.split(' (')[0]} {r[f'{case}_internal_steps']:.2f} (RK {r[f'{case}_internal_steps_rk']:.2f})"
+                    for case, what in STEP_CASES)
+    notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5; FMU internal steps per 1 ms step: {per} "
              "(where the time goes: benchmarks/README.md, callgrind)"]
     return "MuJoCo step", checks, rows, notes
 
