@@ -27,6 +27,7 @@ Needs the optional dependency group `bench` (python/pyproject.toml): mujoco, cme
 from the test group). A missing peer is reported and skipped.
 """
 import argparse
+import re
 import subprocess
 import sys
 import sysconfig
@@ -413,7 +414,7 @@ def chart(table, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = [f"{peer}: {case.split(' (')[0]}" for peer, case, _, _ in table]
+    labels = [f"{peer}: {re.sub(r' [(][^)]*[)]', '', case)}" for peer, case, _, _ in table]
     ratios = [a / b for _, _, a, b in table]
     fig, ax = plt.subplots(figsize=(10, 0.42 * len(table) + 1.4))
     y = np.arange(len(table))[::-1]
