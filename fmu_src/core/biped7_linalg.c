@@ -126,26 +126,27 @@ void b7_chol9_solve_Lt(const double L[81], double x[9])
  * the Cholesky factor (five divisions, no square root), which flight, the hot case, solves with. */
 int b7_ldl9(const double D[81], double L[81])
 {
+    /* The pivots' reciprocals from leading minors (d_k = det_k / det_{k-1}), so that the divisions
+     * of a block are independent of each other instead of a chain: the time is the divider's
+     * latency, not its arithmetic. */
     double s77 = D[70], s78 = D[79], s88 = D[80];
     int b;
     for (b = 0; b < 2; b++) {
         const int o = 3 * b;
         const double d10 = D[9 * (o + 1) + o], d20 = D[9 * (o + 2) + o], d21 = D[9 * (o + 2) + o + 1];
-        const double d0 = D[10 * o];
-        double i0, i1, i2, l10, l20, l21, t21, d1, d2, w[2][3];
+        const double d0 = D[10 * o], d11 = D[10 * (o + 1)], d22 = D[10 * (o + 2)];
+        /* leading minors of the leg's block; t21 = d0 (D21 - l20 D10) */
+        const double m2 = d0 * d11 - d10 * d10, t21 = d0 * d21 - d20 * d10;
+        const double m3 = m2 * (d0 * d22 - d20 * d20) - t21 * t21;   /* d0 det3 */
+        double i0, i1, i2, l10, l20, l21, w[2][3];
         int r;
-        if (!(d0 > 0)) return 0;
+        if (!(d0 > 0 && m2 > 0 && m3 > 0)) return 0;
         i0 = 1 / d0;
+        i1 = d0 / m2;
+        i2 = d0 * m2 / m3;
         l10 = d10 * i0;
         l20 = d20 * i0;
-        d1 = D[10 * (o + 1)] - l10 * d10;
-        if (!(d1 > 0)) return 0;
-        i1 = 1 / d1;
-        t21 = d21 - l20 * d10;
-        l21 = t21 * i1;
-        d2 = D[10 * (o + 2)] - l20 * d20 - l21 * t21;
-        if (!(d2 > 0)) return 0;
-        i2 = 1 / d2;
+        l21 = t21 / m2;
         L[10 * o] = i0; L[10 * (o + 1)] = i1; L[10 * (o + 2)] = i2;
         L[9 * (o + 1) + o] = l10; L[9 * (o + 2) + o] = l20; L[9 * (o + 2) + o + 1] = l21;
         for (r = 0; r < 2; r++) {
@@ -173,12 +174,13 @@ int b7_ldl9(const double D[81], double L[81])
         s78 -= L[78] * D[69];
         s88 -= L[78] * D[78];
     }
-    if (!(s77 > 0)) return 0;
-    L[70] = 1 / s77;
-    L[79] = s78 * L[70];
-    s88 -= L[79] * s78;
-    if (!(s88 > 0)) return 0;
-    L[80] = 1 / s88;
+    {
+        const double m = s77 * s88 - s78 * s78;
+        if (!(s77 > 0 && m > 0)) return 0;
+        L[70] = 1 / s77;
+        L[79] = s78 * L[70];
+        L[80] = s77 / m;
+    }
     return 1;
 }
 
