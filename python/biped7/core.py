@@ -290,6 +290,12 @@ class Core:
     def total_mass(self):
         return self._m.M
 
+    @property
+    def model_address(self):
+        """Address (int) of this core's ``b7_model``, valid while the Core lives: for code that calls the
+        C functions of ``library_path()`` itself with pre-allocated buffers (``biped7.gait``)."""
+        return C.addressof(self._m)
+
     def default_state(self):
         """(X, Xd) of the default start: double support, legs apart, feet flat, at rest."""
         X, Xd = np.zeros(NX), np.zeros(NX)

@@ -145,7 +145,7 @@ class _Fast:
         lib.b7_dynamics_terms.restype = None
         lib.b7_dynamics_terms.argtypes = [dp, dp, dp, dp, dp, dp]
         self.lib = lib
-        self.m = C.addressof(core._m)
+        self.m = core.model_address
         self.hp = core.params["hp"]
         self.B = core.input_matrix()
 
