@@ -320,8 +320,12 @@ def step_peer(n, core, state, steps=200):
                      r[f"{case}_mj_euler_us"] * 1e3))
     per = ", ".join(f"{what.split(' (')[0]} {r[f'{case}_internal_steps']:.2f} (RK {r[f'{case}_internal_steps_rk']:.2f})"
                     for case, what in STEP_CASES)
+    euler = ", ".join(f"{what.split(' (')[0]} {r[f'{case}_end_diff_euler'] / r[f'{case}_motion']:.1e}"
+                      for case, what in STEP_CASES)
     notes = [f"MuJoCo {version}; {steps} steps from the start, best of 5; FMU internal steps per 1 ms step: {per} "
-             "(where the time goes: benchmarks/README.md, callgrind)"]
+             "(where the time goes: benchmarks/README.md, callgrind)",
+             f"accuracy bought: after the 0.2 s, MuJoCo Euler's end state is off the FMU's by (of the motion) {euler}; "
+             "RK4's by the model checks above"]
     return "MuJoCo step", checks, rows, notes
 
 
