@@ -576,10 +576,11 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
     d->outputs_stale = 1;
     st = b7_sim_forward_dynamics(&d->m, &d->sim, &fd, reason, sizeof reason);
     if (st != B7_OK) {
+        const b7_sim after = d->sim;
         d->sim = before;
         return fail(inst, "fmi2DoStep from t = %s over %g s: the new state cannot be evaluated, state kept: outputs at "
-                    "t = %s in mode (left %s, right %s): %s", shortest_num(before.t).s, h, shortest_num(d->sim.t + h).s,
-                    kind_name(d->sim.ct.kind[0]), kind_name(d->sim.ct.kind[1]), reason);
+                    "t = %s in mode (left %s, right %s): %s", shortest_num(before.t).s, h, shortest_num(after.t).s,
+                    kind_name(after.ct.kind[0]), kind_name(after.ct.kind[1]), reason);
     }
     status = contact_warnings(inst, &d->sim, &fd, 1);
     if (d->o.contact_auto) {

@@ -123,7 +123,8 @@ void b7_chol9_solve_Lt(const double L[81], double x[9])
 /* ---- LDL^T of the same arrowhead: no square roots, for the solve without contacts ---- */
 /* D = L diag(d) L^T, L unit lower with the pattern of D: its entries below the diagonal in place,
  * 1/d_i on the diagonal. w_rk = L_rk d_k are the unscaled entries. A shorter dependency chain than
- * the Cholesky factor (five divisions, no square root), which flight, the hot case, solves with. */
+ * the Cholesky factor (no square root; each block's divisions independent of each other), which
+ * flight, the hot case, solves with. */
 int b7_ldl9(const double D[81], double L[81])
 {
     /* The pivots' reciprocals from leading minors (d_k = det_k / det_{k-1}), so that the divisions
