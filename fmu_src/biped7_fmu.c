@@ -883,6 +883,10 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
     }
     d->m = m;
     if (b7_state_check(d->sim.X, d->sim.Xd, reason, sizeof reason) != B7_OK) { snprintf(why, n, "%s", reason); return 0; }
+    if (b7_sim_check_restored(&d->m, &d->sim, d->o.ground_tol, reason, sizeof reason) != B7_OK) {
+        snprintf(why, n, "%s", reason);
+        return 0;
+    }
     for (f = 0; f < 2; f++) {
         /* contact_auto: contact_left/right are only the initial modes, the mode is the model's */
         if (!d->o.contact_auto && (int)d->sim.ct.kind[f] != d->contact[f]) {

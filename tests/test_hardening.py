@@ -291,6 +291,53 @@ def test_crafted_blobs_with_a_valid_checksum_are_refused():
     refused(with_checksum(bytes(bad)), "knee = 7")
 
 
+def falling_blob():
+    """contact_auto on, both feet free, 20 ms into a 5 cm drop (no touchdown yet): the blob and the
+    four corner heights, which the integrator keeps as its event indicators for the next step."""
+    core = S.core("CK")
+    X, _ = core.default_state()
+    X[0] = X[5] = 0.05
+    z, _ = core.corners(X)
+    s = started(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, params={"contact_auto": True},
+                knee="CK", contact_left="none", contact_right="none")
+    for _ in range(20):
+        s.step()
+    heights = s.real("zHeelL", "zToeL", "zHeelR", "zToeR")
+    st = s.fmu.getFMUstate()
+    blob = s.fmu.serializeFMUstate(st)
+    s.fmu.freeFMUstate(st)
+    s.free()
+    return blob, heights
+
+
+def indicator_offset(blob, heights):
+    """Offset of the integrator's four stored indicators: four consecutive doubles equal to the corner
+    heights (to the projection's round-off)."""
+    v = np.frombuffer(blob[HEADER:len(blob) - 8 - (len(blob) - 8 - HEADER) % 8], dtype="<f8")
+    hits = [i for i in range(len(v) - 3) if np.all(np.abs(v[i:i + 4] - heights) < 1e-9)]
+    assert len(hits) == 1, hits
+    return HEADER + 8 * hits[0]
+
+
+def test_crafted_event_indicators_are_refused():
+    """A free corner's stored indicator sets where the next step detects its touchdown (a value far
+    below its height would let it sink that far first): a blob whose indicators are not the corners'
+    heights, or not finite, or whose flag is not 0/1, is refused naming the corner; the genuine blob
+    restores."""
+    blob, heights = falling_blob()
+    at = indicator_offset(blob, heights)
+    restore(blob).free()
+    bad = bytearray(blob)
+    bad[at:at + 8] = np.float64(-0.5).tobytes()
+    refused(with_checksum(bytes(bad)), "event indicator of the free left heel = -0.5 m", "not its height")
+    bad = bytearray(blob)
+    bad[at + 24:at + 32] = np.float64(math.inf).tobytes()
+    refused(with_checksum(bytes(bad)), "event indicator of the right toe = inf", "not a finite number")
+    bad = bytearray(blob)
+    bad[at + 32:at + 36] = (7).to_bytes(4, "little", signed=True)            # ind_valid
+    refused(with_checksum(bytes(bad)), "ind_valid = 7")
+
+
 def test_state_off_its_contacts_is_refused():
     blob = genuine()
     s = restore(blob)

@@ -234,6 +234,10 @@ b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
                       char *reason, size_t reason_len);
 /* The outputs at s (the forward dynamics from s's cache when it holds them). */
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t reason_len);
+/* The integrator's own bookkeeping of s (what no state variable shows), for a state restored from
+ * outside: ind_valid 0 or 1, the stored event indicators finite, and those of the free corners (their
+ * heights) within ground_tol of the state's; the forward dynamics cache is cleared (never trusted). */
+b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, double ground_tol, char *reason, size_t reason_len);
 /* b7_forward_dynamics at s's state, torques and mode: from s's cache when it holds that evaluation
  * (after a step in flight, always), else evaluated and cached in s. */
 b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *out, char *reason, size_t reason_len);

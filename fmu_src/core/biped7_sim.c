@@ -178,6 +178,12 @@ static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, doub
     return B7_OK;
 }
 
+/* corner c (0 heel, 1 toe) is active in contact kind k */
+static int corner_active(b7_contact k, int c)
+{
+    return k == B7_FLAT || (c == 0 && k == B7_HEEL) || (c == 1 && k == B7_TOE);
+}
+
 /* ---- the forward dynamics cache of b7_sim (b7_sim.fd) -------------------------------------- */
 /* s->fd holds the forward dynamics at s's current state, torques and mode (compared bit for bit:
  * a miss only costs an evaluation) */
@@ -203,6 +209,34 @@ static void fd_store(b7_sim *s, const b7_fd_result *fd)
     s->fd_kind[0] = (int)s->ct.kind[0];
     s->fd_kind[1] = (int)s->ct.kind[1];
     s->fd_valid = 1;
+}
+
+b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, double ground_tol, char *reason, size_t n)
+{
+    static const char *const side[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
+    double z[B7_NCORNERS];
+    int c;
+    s->fd_valid = 0;
+    if (s->ind_valid != 0 && s->ind_valid != 1) {
+        b7_reason(reason, n, "event indicator flag ind_valid = %d (must be 0 or 1)", s->ind_valid);
+        return B7_ERR_INPUT;
+    }
+    if (!s->ind_valid) return B7_OK;
+    /* a free corner's indicator sets where its touchdown is detected: it must be the corner's height */
+    b7_corners(m, s->X, NULL, z, NULL);
+    for (c = 0; c < B7_NCORNERS; c++) {
+        if (!isfinite(s->ind[c])) {
+            b7_reason(reason, n, "event indicator of the %s %s = %s: not a finite number", side[c / 2], corner[c % 2],
+                      shortest_num(s->ind[c]).s);
+            return B7_ERR_INPUT;
+        }
+        if (!corner_active(s->ct.kind[c / 2], c % 2) && !(fabs(s->ind[c] - z[c]) <= ground_tol)) {
+            b7_reason(reason, n, "event indicator of the free %s %s = %s m: not its height %s m (within contact_tolerance "
+                      "= %g m)", side[c / 2], corner[c % 2], shortest_num(s->ind[c]).s, shortest_num(z[c]).s, ground_tol);
+            return B7_ERR_INPUT;
+        }
+    }
+    return B7_OK;
 }
 
 b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *out, char *reason, size_t n)
@@ -307,11 +341,6 @@ static b7_status ind_at(const b7_model *m, const b7_sim *w, const double *y, con
         if ((mask & (1 << c)) && g[c] < *val) *val = g[c];
     }
     return B7_OK;
-}
-
-static int corner_active(b7_contact k, int c)
-{
-    return k == B7_FLAT || (c == 0 && k == B7_HEEL) || (c == 1 && k == B7_TOE);
 }
 
 static const char *const side_name[2] = {"left", "right"};
