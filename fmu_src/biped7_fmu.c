@@ -547,41 +547,20 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
 fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
 {
     fmu_model_data *d = &inst->data;
-    const b7_sim before = d->sim;
+    const double t0 = d->sim.t;
     char reason[B7_REASON_LEN];
     fmi2Status status;
-    int i;
     b7_event_log log;
     b7_fd_result fd;
-    const double imp_before[B7_MAXROWS] = {before.impulse[0], before.impulse[1], before.impulse[2],
-                                           before.impulse[3], before.impulse[4], before.impulse[5]};
+    const double imp_before[B7_MAXROWS] = {d->sim.impulse[0], d->sim.impulse[1], d->sim.impulse[2],
+                                           d->sim.impulse[3], d->sim.impulse[4], d->sim.impulse[5]};
+    /* On error the core leaves the state unchanged (state kept); on success its end state is finite
+     * and carries the forward dynamics there: the contact warnings come from their forces. The other
+     * outputs are computed when read. */
     b7_status st = b7_sim_step_events(&d->m, &d->sim, &d->o, h, d->o.contact_auto ? &log : NULL, reason, sizeof reason);
-    if (st != B7_OK) {
-        d->sim = before;   /* the core leaves it unchanged; restated for clarity */
-        return fail(inst, "fmi2DoStep from t = %s over %g s: %s", shortest_num(before.t).s, h, reason);
-    }
-    for (i = 0; i < 2 * B7_NX; i++) {
-        const double v = i < B7_NX ? d->sim.X[i] : d->sim.Xd[i - B7_NX];
-        if (!isfinite(v)) {
-            const size_t off = i < B7_NX ? offsetof(fmu_model_data, sim.X[0]) + (size_t)i * sizeof(double)
-                                         : offsetof(fmu_model_data, sim.Xd[0]) + (size_t)(i - B7_NX) * sizeof(double);
-            d->sim = before;
-            return fail(inst, "fmi2DoStep from t = %s over %g s: the state became non-finite (%s = %g); state kept",
-                        shortest_num(before.t).s, h, name_at(off), v);
-        }
-    }
-    /* The dynamics at the new point, now: a state they fail at fails the step, and the contact
-     * warnings come from its forces (in flight they are the step's last stage, no new evaluation;
-     * on contacts the next step's first). The other outputs are computed when read. */
+    if (st == B7_OK) st = b7_sim_forward_dynamics(&d->m, &d->sim, &fd, reason, sizeof reason);   /* the cached ones */
+    if (st != B7_OK) return fail(inst, "fmi2DoStep from t = %s over %g s: %s; state kept", shortest_num(t0).s, h, reason);
     d->outputs_stale = 1;
-    st = b7_sim_forward_dynamics(&d->m, &d->sim, &fd, reason, sizeof reason);
-    if (st != B7_OK) {
-        const b7_sim after = d->sim;
-        d->sim = before;
-        return fail(inst, "fmi2DoStep from t = %s over %g s: the new state cannot be evaluated, state kept: outputs at "
-                    "t = %s in mode (left %s, right %s): %s", shortest_num(before.t).s, h, shortest_num(after.t).s,
-                    kind_name(after.ct.kind[0]), kind_name(after.ct.kind[1]), reason);
-    }
     status = contact_warnings(inst, &d->sim, &fd, 1);
     if (d->o.contact_auto) {
         const fmi2Status st_ev = log_events(inst, &log);

@@ -44,6 +44,27 @@ def test_cached_first_stage_is_bit_identical_and_saves_one_evaluation(knee):
     assert cold._s.n_eval == n_warm + 49
 
 
+@pytest.mark.parametrize("left, right", [("flat", "none"), ("flat", "flat"), ("heel", "toe")])
+def test_on_the_feet_each_call_starts_from_the_last_ones_end(left, right):
+    """On the contacts the projection moves the end state, so the call evaluates the dynamics there
+    (the next call's first stage): the same trajectory as cold calls, bit for bit, and one evaluation
+    less per call than them."""
+    c = S.core("RK")
+    X, Xd = S.consistent_start(c, left, right), np.zeros(9)
+    G = c.inverse_dynamics(X, np.zeros(9), np.zeros(9), left, right)[0] + np.array([0.5, -0.3, 0.2, 0.1, -0.2, 0.4])
+    warm = c.simulator(X, Xd, left, right, Gamma=G)
+    cold = c.simulator(X, Xd, left, right, Gamma=G)
+    for _ in range(40):
+        warm.step(1e-3)
+        cold_step(cold, 1e-3)
+    np.testing.assert_array_equal(warm.X, cold.X)
+    np.testing.assert_array_equal(warm.Xd, cold.Xd)
+    assert cold._s.n_eval == warm._s.n_eval + 39
+    # per internal step: 6 stages, and its first stage unless the previous end state stood unmoved
+    attempts = warm._s.n_steps + warm._s.n_rejected
+    assert 6 * attempts + 1 <= warm._s.n_eval <= 7 * attempts + 1
+
+
 def test_cache_is_keyed_on_the_torques():
     """Torques changed before every step (closed loop): the first stage must be that of the new torques;
     bit-identical to a run whose cache is cleared before each step."""

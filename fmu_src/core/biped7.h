@@ -191,7 +191,7 @@ typedef struct {
     double Gamma[B7_NU];
     b7_contacts ct;
     double h;                   /* last accepted internal step (warm start) */
-    long n_steps, n_rejected, n_eval;
+    long n_steps, n_rejected, n_eval;   /* accepted, rejected internal steps; forward dynamics evaluated */
     /* contact_auto bookkeeping */
     long event_count;           /* events since the start */
     double last_event_time;     /* time of the latest event (start time before the first) */
@@ -229,7 +229,8 @@ b7_status b7_sim_init(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
 b7_status b7_sim_set_contacts(const b7_model *m, b7_sim *s, const b7_sim_options *o,
                               b7_contact left, b7_contact right, double impulse[B7_MAXROWS],
                               char *reason, size_t reason_len);
-/* Integrates over [t, t + h] with the torques held at s->Gamma. On error s is left unchanged. */
+/* Integrates over [t, t + h] with the torques held at s->Gamma. On error s is left unchanged; on
+ * success s->fd holds the forward dynamics at the new state (b7_sim_forward_dynamics reads them). */
 b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, double h,
                       char *reason, size_t reason_len);
 /* The outputs at s (the forward dynamics from s's cache when it holds them). */

@@ -248,6 +248,7 @@ b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *ou
         return B7_OK;
     }
     st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &fd, reason, n);
+    s->n_eval++;
     if (st != B7_OK) return st;
     fd_store(s, &fd);
     if (out) *out = fd;
@@ -584,8 +585,11 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         memcpy(w.ind, g0, sizeof w.ind);
         w.ind_valid = 1;
     }
-    /* the last stage is the dynamics at the end state when no projection or event moved it */
+    /* The dynamics at the end state: the last stage when no projection or event moved it, else
+     * evaluated here (checked: the end state is finite and one they can be evaluated at, or the call
+     * fails with s unchanged). They are the next call's first stage and the outputs' dynamics. */
     if (k1_state == 2) fd_store(&w, &K.fd7);
+    else if ((st = b7_sim_forward_dynamics(m, &w, NULL, reason, n)) != B7_OK) goto fail;
     *s = w;
     return B7_OK;
 fail:
