@@ -551,17 +551,16 @@ fmi2Status fmu_model_do_step(fmu_instance *inst, double h)
     char reason[B7_REASON_LEN];
     fmi2Status status;
     b7_event_log log;
-    b7_fd_result fd;
     const double imp_before[B7_MAXROWS] = {d->sim.impulse[0], d->sim.impulse[1], d->sim.impulse[2],
                                            d->sim.impulse[3], d->sim.impulse[4], d->sim.impulse[5]};
     /* On error the core leaves the state unchanged (state kept); on success its end state is finite
      * and carries the forward dynamics there: the contact warnings come from their forces. The other
      * outputs are computed when read. */
-    b7_status st = b7_sim_step_events(&d->m, &d->sim, &d->o, h, d->o.contact_auto ? &log : NULL, reason, sizeof reason);
-    if (st == B7_OK) st = b7_sim_forward_dynamics(&d->m, &d->sim, &fd, reason, sizeof reason);   /* the cached ones */
+    const b7_status st = b7_sim_step_events(&d->m, &d->sim, &d->o, h, d->o.contact_auto ? &log : NULL, reason,
+                                            sizeof reason);
     if (st != B7_OK) return fail(inst, "fmi2DoStep from t = %s over %g s: %s; state kept", shortest_num(t0).s, h, reason);
     d->outputs_stale = 1;
-    status = contact_warnings(inst, &d->sim, &fd, 1);
+    status = contact_warnings(inst, &d->sim, &d->sim.fd, 1);
     if (d->o.contact_auto) {
         const fmi2Status st_ev = log_events(inst, &log);
         if (st_ev > status) status = st_ev;

@@ -9,6 +9,7 @@
 
 #include <float.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #define NY (2 * B7_NX)
@@ -187,11 +188,22 @@ static int corner_active(b7_contact k, int c)
 /* ---- the forward dynamics cache of b7_sim (b7_sim.fd) -------------------------------------- */
 /* s->fd holds the forward dynamics at s's current state, torques and mode (compared bit for bit:
  * a miss only costs an evaluation) */
+static int same_bits(const double *a, const double *b, int n)
+{
+    uint64_t diff = 0, u, v;
+    int i;
+    for (i = 0; i < n; i++) {
+        memcpy(&u, a + i, sizeof u);
+        memcpy(&v, b + i, sizeof v);
+        diff |= u ^ v;
+    }
+    return diff == 0;
+}
+
 static int fd_cached(const b7_sim *s)
 {
     return s->fd_valid == 1 && s->fd_kind[0] == (int)s->ct.kind[0] && s->fd_kind[1] == (int)s->ct.kind[1] &&
-           memcmp(s->fd_X, s->X, sizeof s->X) == 0 && memcmp(s->fd_Xd, s->Xd, sizeof s->Xd) == 0 &&
-           memcmp(s->fd_Gamma, s->Gamma, sizeof s->Gamma) == 0;
+           same_bits(s->fd_X, s->X, B7_NX) && same_bits(s->fd_Xd, s->Xd, B7_NX) && same_bits(s->fd_Gamma, s->Gamma, B7_NU);
 }
 
 /* fd is the forward dynamics at s's current state, torques and mode: keep it */
