@@ -171,3 +171,43 @@ def test_bad_requests(kw, word):
     args.update(kw)
     with pytest.raises(ValueError, match=word):
         G.optimize(args.pop("knee"), args.pop("speed"), **args)
+
+
+def test_save_and_load_keep_every_field(gait, tmp_path):
+    """A saved gait loads back equal, field by field (arrays bit for bit), and resamples the same motion."""
+    import dataclasses
+    path = gait.save(tmp_path / "g")
+    assert path.endswith(".npz")
+    back = G.load(path)
+    for f in dataclasses.fields(G.Gait):
+        a, b = getattr(gait, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b), f.name
+        elif f.name == "impact":
+            assert a["contacts"] == b["contacts"] and a["consistent"] == b["consistent"]
+            assert a["corner_impulse"] == b["corner_impulse"]
+            assert np.array_equal(a["Xd_plus"], b["Xd_plus"]) and np.array_equal(a["impulse"], b["impulse"])
+        else:
+            assert a == b, f.name
+    s = np.linspace(0, 1, 7)
+    for u, v in zip(gait.sample(s=s), back.sample(s=s)):
+        assert np.array_equal(u, v)
+
+
+def test_load_refuses_what_is_not_a_gait(gait, tmp_path):
+    np.savez(tmp_path / "other.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="missing member"):
+        G.load(tmp_path / "other.npz")
+    (tmp_path / "text.npz").write_text("not an archive")
+    with pytest.raises(ValueError, match="not a saved gait"):
+        G.load(tmp_path / "text.npz")
+    import json
+    p = gait.save(tmp_path / "g")
+    with np.load(p) as z:
+        members = {k: z[k] for k in z.files}
+    meta = json.loads(str(members["meta"]))
+    meta["format_version"] = 99
+    members["meta"] = np.array(json.dumps(meta))
+    np.savez(tmp_path / "v99.npz", **members)
+    with pytest.raises(ValueError, match="format_version = 99"):
+        G.load(tmp_path / "v99.npz")

@@ -1,0 +1,184 @@
+"""The gait object (:class:`Gait`): the designed step, its samples, and saving/loading it."""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from .. import core as _core
+
+FORMAT_VERSION = 1
+# the Gait fields stored as arrays of the .npz; every other field goes into its JSON member "meta"
+_ARRAYS = ("peak_torques", "time", "X", "Xd", "Xdd", "Gamma", "F", "alpha")
+
+@dataclass
+class Gait:
+    """A periodic gait: one single support step on the left foot, ending with the right foot's
+    impact (the legs then swap roles).
+
+    Attributes (SI units): knee, speed (m/s), step_length d (m), period T (s), cost
+    (integral Gamma^T Gamma dt / d, N^2.m^2.s/m), cost_of_transport (integral sum |Gamma_i dth_i| dt
+    / (M g d)), peak_torques (6, N.m), time (n, 0..T), X, Xd, Xdd (n, 9), Gamma (n, 6), F (n, 3: the
+    stance foot's Fx, Fz, My), start (dict of FMU start values at t = 0), margins (name -> smallest
+    slack, >= 0 when met), impact (dict of :func:`consistent_impact`), degree and alpha (6, M+1: the
+    Bezier coefficients of q1..q6 in s = t/T), method, solve_time (s), params, limits.
+    """
+    knee: str
+    speed: float
+    step_length: float
+    period: float
+    cost: float
+    cost_of_transport: float
+    peak_torques: np.ndarray
+    time: np.ndarray
+    X: np.ndarray
+    Xd: np.ndarray
+    Xdd: np.ndarray
+    Gamma: np.ndarray
+    F: np.ndarray
+    start: dict
+    margins: dict
+    impact: dict
+    degree: int
+    alpha: np.ndarray
+    method: str
+    solve_time: float
+    params: dict
+    limits: dict
+    feasible: bool = True
+    history: list = field(default_factory=list)
+    scaled_margins: dict = field(default_factory=dict)
+
+    def sample(self, n=None, s=None):
+        """Re-sample the designed motion: (time, X, Xd, Xdd, Gamma, F) at n equally spaced phases
+        (or at the phases s in [0, 1])."""
+        s = np.linspace(0.0, 1.0, n) if s is None else np.asarray(s, dtype=float)
+        from .problem import _Problem
+        ev = _Problem(self.knee, self.speed, self.params, self.degree, self.limits)
+        r = ev.evaluate(self.alpha, self.period, s)
+        return s * self.period, r["X"], r["Xd"], r["Xdd"], r["Gamma"], r["F"][:, :3]
+
+    def result(self, n=None):
+        """The designed step as a numpy structured array with the columns of a :func:`biped7.simulate`
+        result that describe it (time, q0..zH, dq0..dzH, ddq0..ddzH, Gamma1..6, FxL FzL MyL (FxR..
+        zero), xCoPL, th1..th6, dth1..dth6, the sole corners, xCoM zCoM): plotting helpers take it."""
+        if n is None:
+            t, X, Xd, Xdd, Gam, F = self.time, self.X, self.Xd, self.Xdd, self.Gamma, self.F
+        else:
+            t, X, Xd, Xdd, Gam, F = self.sample(n)
+        core = _core.Core(self.knee, self.params)
+        names = (["time"] + list(_core.X_NAMES) + ["d" + x for x in _core.X_NAMES]
+                 + ["dd" + x for x in _core.X_NAMES] + [f"Gamma{i}" for i in range(1, 7)]
+                 + ["FxL", "FzL", "MyL", "FxR", "FzR", "MyR", "xCoPL"]
+                 + [f"th{i}" for i in range(1, 7)] + [f"dth{i}" for i in range(1, 7)]
+                 + ["xHeelL", "zHeelL", "xToeL", "zToeL", "xHeelR", "zHeelR", "xToeR", "zToeR",
+                    "xCoM", "zCoM"])
+        out = np.zeros(len(t), dtype=[(k, float) for k in names])
+        out["time"] = t
+        for i, x in enumerate(_core.X_NAMES):
+            out[x], out["d" + x], out["dd" + x] = X[:, i], Xd[:, i], Xdd[:, i]
+        for i in range(6):
+            out[f"Gamma{i + 1}"] = Gam[:, i]
+        out["FxL"], out["FzL"], out["MyL"] = F[:, 0], F[:, 1], F[:, 2]
+        for j in range(len(t)):
+            k = core.kinematics(X[j], Xd[j])
+            out["xCoPL"][j] = core.center_of_pressure(X[j], "left", "flat", F[j])[0]
+            for i in range(6):
+                out[f"th{i + 1}"][j], out[f"dth{i + 1}"][j] = k["th"][i], k["dth"][i]
+            for f, sd in ((0, "L"), (1, "R")):
+                out["xHeel" + sd][j], out["zHeel" + sd][j] = k["heel"][f]
+                out["xToe" + sd][j], out["zToe" + sd][j] = k["toe"][f]
+            out["xCoM"][j], out["zCoM"][j] = k["com"]
+        return out
+
+    def save(self, path):
+        """Write the gait to ``path`` (a NumPy ``.npz`` archive; the suffix is added if missing).
+
+        Format (version :data:`FORMAT_VERSION`): one array member per array field (``time`` (n, s),
+        ``X`` ``Xd`` ``Xdd`` (n, 9), ``Gamma`` (n, 6), ``F`` (n, 3), ``alpha`` (6, M+1), ``peak_torques``
+        (6)), and a member ``meta``: a JSON text with ``format_version`` and every other field (knee,
+        speed, step_length, period, cost, start, margins, impact, params, limits, ...). No pickled
+        objects: :func:`load` reads it with ``allow_pickle=False``. Returns the path written.
+        """
+        import os
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        meta = {f.name: _encode(getattr(self, f.name)) for f in fields(self) if f.name not in _ARRAYS}
+        meta["format_version"] = FORMAT_VERSION
+        arrays = {k: np.asarray(getattr(self, k), dtype=float) for k in _ARRAYS}
+        np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
+        return path
+
+    def summary(self):
+        """One line: speed, d, T, C, cost of transport and peak torques."""
+        pk = " ".join(f"{v:.1f}" for v in self.peak_torques)
+        return (f"{self.knee} v={self.speed:.2f} m/s d={self.step_length:.3f} m T={self.period:.3f} s "
+                f"C={self.cost:.1f} N^2m^2s/m CoT={self.cost_of_transport:.3f} peak |Gamma|=[{pk}] N.m")
+
+
+def load(path):
+    """The :class:`Gait` saved by :meth:`Gait.save` at ``path`` (a ``.npz`` archive).
+
+    Raises ``ValueError`` naming the file and the problem when it is not a saved gait, or of another
+    format version.
+    """
+    import os
+    path = os.fspath(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            members = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as e:
+        raise ValueError(f"{path}: not a saved gait (.npz): {e}") from None
+    missing = [k for k in ("meta",) + _ARRAYS if k not in members]
+    if missing:
+        raise ValueError(f"{path}: not a saved gait: missing member(s) {', '.join(missing)}")
+    try:
+        meta = json.loads(str(members["meta"]))
+    except ValueError as e:
+        raise ValueError(f"{path}: the gait's meta member is not valid JSON: {e}") from None
+    version = meta.pop("format_version", None)
+    if version != FORMAT_VERSION:
+        raise ValueError(f"{path}: gait format_version = {version!r}; this biped7 reads {FORMAT_VERSION}")
+    names = {f.name for f in fields(Gait)}
+    unknown = sorted(set(meta) - names)
+    if unknown:
+        raise ValueError(f"{path}: unknown gait field(s) {', '.join(unknown)}")
+    kw = {k: _decode(v) for k, v in meta.items()}
+    kw.update({k: np.array(members[k], dtype=float) for k in _ARRAYS})
+    try:
+        return Gait(**kw)
+    except TypeError as e:
+        raise ValueError(f"{path}: incomplete gait: {e}") from None
+
+
+def _encode(o):
+    """JSON-able form of a field: arrays, tuples and dicts with non-string keys tagged."""
+    if isinstance(o, np.ndarray):
+        return {"__array__": o.tolist()}
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, tuple):
+        return {"__tuple__": [_encode(v) for v in o]}
+    if isinstance(o, list):
+        return [_encode(v) for v in o]
+    if isinstance(o, dict):
+        if all(isinstance(k, str) for k in o):
+            return {k: _encode(v) for k, v in o.items()}
+        return {"__items__": [[_encode(k), _encode(v)] for k, v in o.items()]}
+    return o
+
+
+def _decode(o):
+    if isinstance(o, list):
+        return [_decode(v) for v in o]
+    if isinstance(o, dict):
+        if set(o) == {"__array__"}:
+            return np.array(o["__array__"], dtype=float)
+        if set(o) == {"__tuple__"}:
+            return tuple(_decode(v) for v in o["__tuple__"])
+        if set(o) == {"__items__"}:
+            return {_decode(k): _decode(v) for k, v in o["__items__"]}
+        return {k: _decode(v) for k, v in o.items()}
+    return o
