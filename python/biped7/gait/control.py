@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import core as _core
-from .common import _P, bernstein, relabel
+from .common import _P, relabel
 from .dynamics import _Fast
 
 _KINDS = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
@@ -52,10 +52,8 @@ class GaitController:
         self.touchdowns = []          # (time, foot) of each step change
 
     def reference(self, s):
-        """p, p', p'' of the design at phase s (rad, rad/s, rad/s^2)."""
-        B0, B1, B2 = bernstein(self.gait.degree, np.atleast_1d(s))
-        a = self.alpha.T
-        return (B0 @ a)[0], (B1 @ a)[0] / self.T, (B2 @ a)[0] / self.T ** 2
+        """p, p', p'' of the design at phase s (rad, rad/s, rad/s^2): :meth:`Gait.reference`."""
+        return self.gait.reference(s)
 
     def __call__(self, t, y):
         t = t + self.t_offset

@@ -59,6 +59,18 @@ class Gait:
         r = ev.evaluate(self.alpha, self.period, s)
         return s * self.period, r["X"], r["Xd"], r["Xdd"], r["Gamma"], r["F"][:, :3]
 
+    def reference(self, s):
+        """The designed independent coordinates p = q1..q6 of the stance-flat mode at phases s = t/T
+        (scalar or array; past 1 the design is extrapolated): (p, p', p'') in rad, rad/s, rad/s^2,
+        each (6,) for a scalar s, else (len(s), 6). The controllers and the orbit analysis read the
+        design through this (and :meth:`sample`) only, whatever the gait's representation."""
+        from .common import bernstein
+        ss = np.atleast_1d(np.asarray(s, dtype=float))
+        B0, B1, B2 = bernstein(self.degree, ss)
+        a = np.asarray(self.alpha).T
+        out = (B0 @ a, (B1 @ a) / self.period, (B2 @ a) / self.period ** 2)
+        return tuple(o[0] for o in out) if np.ndim(s) == 0 else out
+
     def result(self, n=None):
         """The designed step as a numpy structured array with the columns of a :func:`biped7.simulate`
         result that describe it (time, q0..zH, dq0..dzH, ddq0..ddzH, Gamma1..6, FxL FzL MyL (FxR..
