@@ -704,7 +704,7 @@ fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info
     }
     changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1];
     if (changed) {
-        d->sim.event_count++;
+        if (d->sim.event_count < LONG_MAX) d->sim.event_count++;   /* saturates, never overflows */
         d->sim.last_event_time = d->sim.t;
         d->event_count = d->sim.event_count > 2147483647L ? 2147483647 : (int)d->sim.event_count;
     }
@@ -818,15 +818,17 @@ fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueR
 int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
 {
     fmu_model_data *d = &inst->data;
-    const int flags[5] = {d->initialized, d->outputs_stale, d->forces_unique, d->redundant_reported, d->me_values_changed};
-    static const char *const flag_names[5] = {"initialized", "outputs_stale", "forces_unique", "redundant_reported",
-                                              "me_values_changed"};
+    const int flags[8] = {d->initialized, d->outputs_stale, d->forces_unique, d->redundant_reported, d->me_values_changed,
+                          d->friction_reported[0], d->friction_reported[1], d->policy_reported};
+    static const char *const flag_names[8] = {"initialized", "outputs_stale", "forces_unique", "redundant_reported",
+                                              "me_values_changed", "friction_reported[0]", "friction_reported[1]",
+                                              "policy_reported"};
     const int after_init = inst->state == FMU_ST_STEP_COMPLETE || inst->state == FMU_ST_EVENT_MODE ||
                            inst->state == FMU_ST_CONTINUOUS_TIME || inst->state == FMU_ST_TERMINATED;
     char reason[B7_REASON_LEN];
     b7_model m;
     int i, f;
-    for (i = 0; i < 5; i++)
+    for (i = 0; i < 8; i++)
         if (flags[i] != 0 && flags[i] != 1) { snprintf(why, n, "internal flag %s = %d (must be 0 or 1)", flag_names[i], flags[i]); return 0; }
     if (d->initialized != after_init) {
         snprintf(why, n, "initialized = %d in machine state %d", d->initialized, (int)inst->state);
@@ -861,9 +863,31 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
     }
     d->m = m;
     if (b7_state_check(d->sim.X, d->sim.Xd, reason, sizeof reason) != B7_OK) { snprintf(why, n, "%s", reason); return 0; }
-    if (b7_sim_check_restored(&d->m, &d->sim, d->o.ground_tol, reason, sizeof reason) != B7_OK) {
+    /* Model Exchange: the importer's solver integrates without projection and fmi2SetContinuousStates
+     * accepts any state within the limits (a free corner may be past the ground until the importer
+     * locates the event): so does a restored state. Co-Simulation: every check of a start. */
+    if (b7_sim_check_restored(&d->m, &d->sim, &d->o, !inst->model_exchange, reason, sizeof reason) != B7_OK) {
         snprintf(why, n, "%s", reason);
         return 0;
+    }
+    /* the FMI Integer event_count is the integrator's counter, saturated (fmu_model_do_step) */
+    if (d->event_count != (d->sim.event_count > 2147483647L ? 2147483647 : (int)d->sim.event_count)) {
+        snprintf(why, n, "event_count = %d differs from the integrator's event count %ld", d->event_count,
+                 d->sim.event_count);
+        return 0;
+    }
+    for (f = 0; f < 2; f++) {
+        /* the modes of initialisation (contact_auto: contact_left/right may not change after it) */
+        if (d->contact_initial[f] < B7_NONE || d->contact_initial[f] > B7_TOE) {
+            snprintf(why, n, "the initial contact kind of the %s foot (contact_initial) = %d: not a ContactKind (0..3)",
+                     f ? "right" : "left", d->contact_initial[f]);
+            return 0;
+        }
+        if (d->o.contact_auto && d->contact[f] != d->contact_initial[f]) {
+            snprintf(why, n, "contact_%s = %s differs from its value at initialisation, %s (contact_auto: it cannot change)",
+                     f ? "right" : "left", kind_name(d->contact[f]), kind_name(d->contact_initial[f]));
+            return 0;
+        }
     }
     for (f = 0; f < 2; f++) {
         /* contact_auto: contact_left/right are only the initial modes, the mode is the model's */

@@ -17,6 +17,7 @@
 #ifndef BIPED7_H
 #define BIPED7_H
 
+#include <limits.h>
 #include <stddef.h>
 
 #ifdef __cplusplus
@@ -236,9 +237,18 @@ b7_status b7_sim_step(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
 /* The outputs at s (the forward dynamics from s's cache when it holds them). */
 b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, char *reason, size_t reason_len);
 /* The integrator's own bookkeeping of s (what no state variable shows), for a state restored from
- * outside: ind_valid 0 or 1, the stored event indicators finite, and those of the free corners (their
- * heights) within ground_tol of the state's; the forward dynamics cache is cleared (never trusted). */
-b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, double ground_tol, char *reason, size_t reason_len);
+ * outside: event_count in [0, B7_EVENT_COUNT_MAX], last_event_time finite and not after s->t, the
+ * impulses finite, ind_valid 0 or 1, the stored event indicators finite, and those of the free
+ * corners (their heights) within o->ground_tol of the state's; with integrated set (a state of
+ * b7_sim_step, not one an outside solver integrated) and o->contact_auto, the check of a start
+ * (b7_sim_init): no corner more than o->ground_tol below the ground. The forward dynamics cache is
+ * cleared (never trusted). */
+b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, const b7_sim_options *o, int integrated, char *reason,
+                                size_t reason_len);
+/* The largest event_count a restored state may hold: half the range of the counter, so that no run
+ * from a restored state overflows it (at most B7_MAX_EVENTS_PER_CALL events per call; with a 64-bit
+ * long, 4.6e18 events). */
+#define B7_EVENT_COUNT_MAX (LONG_MAX / 2)
 /* b7_forward_dynamics at s's state, torques and mode: from s's cache when it holds that evaluation
  * (after a step in flight, always), else evaluated and cached in s. */
 b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *out, char *reason, size_t reason_len);

@@ -32,6 +32,10 @@ b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX
 b7_status b7_forward_dynamics_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
                                       const double Gamma[B7_NU], b7_contact left, b7_contact right,
                                       b7_fd_result *out, char *reason, size_t n);
+/* contact_auto's rule for a start (b7_sim_init) and for a restored state (b7_sim_check_restored), one
+ * source: no sole corner more than ground_tol below the ground. Returns the first corner (2 foot + c)
+ * that is, its depth (m, > 0) in *depth, or -1. */
+int b7_corner_below_ground(const b7_model *m, const double X[B7_NX], double ground_tol, double *depth);
 int b7_contact_rows_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                          int foot, b7_contact kind, double *A, double *adot, double *c);
 

@@ -101,16 +101,14 @@ b7_status b7_sim_init(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
     if (o->contact_auto) {
         /* the initial modes are a guess: no free corner below the ground, then the consistent mode */
         static const char *const side[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
-        double z[B7_NCORNERS];
-        int c;
-        b7_corners(m, w.X, NULL, z, NULL);
-        for (c = 0; c < B7_NCORNERS; c++)
-            if (z[c] < -o->ground_tol) {
-                b7_reason(reason, n, "contact_auto: the %s %s starts %.6g m below the ground (contact_%s = %s; "
-                          "more than contact_tolerance = %g m)", side[c / 2], corner[c % 2], -z[c], side[c / 2],
-                          b7_contact_name(w.ct.kind[c / 2]), o->ground_tol);
-                return B7_ERR_CONTACT;
-            }
+        double depth;
+        const int c = b7_corner_below_ground(m, w.X, o->ground_tol, &depth);
+        if (c >= 0) {
+            b7_reason(reason, n, "contact_auto: the %s %s starts %.6g m below the ground (contact_%s = %s; "
+                      "more than contact_tolerance = %g m)", side[c / 2], corner[c % 2], depth, side[c / 2],
+                      b7_contact_name(w.ct.kind[c / 2]), o->ground_tol);
+            return B7_ERR_CONTACT;
+        }
         st = b7_contact_resolve(m, t0, w.X, w.Xd, w.Gamma, &w.ct, 0, NULL, reason, n);
         if (st != B7_OK) return st;
         for (i = 0; i < B7_NX; i++) if (fabs(w.X[i] - X[i]) > corr) corr = fabs(w.X[i] - X[i]);
@@ -223,15 +221,60 @@ static void fd_store(b7_sim *s, const b7_fd_result *fd)
     s->fd_valid = 1;
 }
 
-b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, double ground_tol, char *reason, size_t n)
+int b7_corner_below_ground(const b7_model *m, const double X[B7_NX], double ground_tol, double *depth)
+{
+    double z[B7_NCORNERS];
+    int c;
+    b7_corners(m, X, NULL, z, NULL);
+    for (c = 0; c < B7_NCORNERS; c++)
+        if (!(z[c] >= -ground_tol)) {
+            *depth = -z[c];
+            return c;
+        }
+    *depth = 0;
+    return -1;
+}
+
+b7_status b7_sim_check_restored(const b7_model *m, b7_sim *s, const b7_sim_options *o, int integrated, char *reason,
+                                size_t n)
 {
     static const char *const side[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
+    const double ground_tol = o->ground_tol;
     double z[B7_NCORNERS];
     int c;
     s->fd_valid = 0;
+    /* the event counter: never negative, and far from the end of its range, so that no run from here
+     * overflows it (B7_EVENT_COUNT_MAX) */
+    if (!(s->event_count >= 0 && s->event_count <= B7_EVENT_COUNT_MAX)) {
+        b7_reason(reason, n, "event_count = %ld: must be in [0, %ld] (B7_EVENT_COUNT_MAX)", s->event_count,
+                  (long)B7_EVENT_COUNT_MAX);
+        return B7_ERR_INPUT;
+    }
+    if (!(isfinite(s->last_event_time) && s->last_event_time <= s->t)) {
+        b7_reason(reason, n, "last_event_time = %s s at t = %s s: must be a finite time not after t",
+                  shortest_num(s->last_event_time).s, shortest_num(s->t).s);
+        return B7_ERR_INPUT;
+    }
+    for (c = 0; c < B7_MAXROWS; c++)
+        if (!isfinite(s->impulse[c])) {
+            b7_reason(reason, n, "impulse[%d] of the latest impact = %s: not a finite number", c, shortest_num(s->impulse[c]).s);
+            return B7_ERR_INPUT;
+        }
     if (s->ind_valid != 0 && s->ind_valid != 1) {
         b7_reason(reason, n, "event indicator flag ind_valid = %d (must be 0 or 1)", s->ind_valid);
         return B7_ERR_INPUT;
+    }
+    /* a state the integrator itself produced starts as b7_sim_init lets a start: with contact_auto no
+     * corner more than contact_tolerance below the ground (the check of a start, the same function) */
+    if (integrated && o->contact_auto) {
+        double depth;
+        c = b7_corner_below_ground(m, s->X, ground_tol, &depth);
+        if (c >= 0) {
+            b7_reason(reason, n, "contact_auto: the %s %s is %.6g m below the ground (mode left %s, right %s; more than "
+                      "contact_tolerance = %g m, which a start is refused for)", side[c / 2], corner[c % 2], depth,
+                      b7_contact_name(s->ct.kind[0]), b7_contact_name(s->ct.kind[1]), ground_tol);
+            return B7_ERR_CONTACT;
+        }
     }
     if (!s->ind_valid) return B7_OK;
     /* a free corner's indicator sets where its touchdown is detected: it must be the corner's height */

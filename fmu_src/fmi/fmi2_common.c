@@ -250,14 +250,19 @@ static fmi2Status set_values(fmu_instance *inst, const char *function, fmu_type 
             return fmu_error(inst, function, "%s (value reference %u) is of type %s, not %s", v->name, vr[k],
                          type_name(v->type), type_name(type));
         if (!settable(inst, function, v)) return fmi2Error;
-        value = rv ? rv[k] : iv ? (double)iv[k] : (double)(bv[k] != fmi2False);
+        /* fmi2Boolean has two values, fmi2True (1) and fmi2False (0): any other is refused, as in an
+         * FMU state (validate_snapshot), not read as true */
+        if (bv && bv[k] != fmi2False && bv[k] != fmi2True)
+            return fmu_error(inst, function, "%s = %d: not a Boolean value (fmi2True = 1 or fmi2False = 0); value kept: %s",
+                             v->name, (int)bv[k], *int_at(inst, v) ? "true" : "false");
+        value = rv ? rv[k] : iv ? (double)iv[k] : (double)bv[k];
         if (check_value(inst, function, v, value) != fmi2OK) return fmi2Error;
     }
     for (k = 0; k < nvr; k++) {
         const fmu_var *v = &fmu_model_tables()->vars[fmu_model_find(vr[k])];
         if (rv) *real_at(inst, v) = rv[k];
         else if (iv) *int_at(inst, v) = iv[k];
-        else *int_at(inst, v) = bv[k] != fmi2False;
+        else *int_at(inst, v) = bv[k] == fmi2True;
     }
     return fmu_model_values_changed(inst);
 }
@@ -576,16 +581,22 @@ static fmi2Status validate_snapshot(fmu_instance *inst, const char *function, fm
     memcpy(tmp, inst, sizeof *tmp);
     memcpy(&tmp->data, &s->data, sizeof tmp->data);
     tmp->state = (fmu_machine_state)s->machine_state;
-    for (i = 0; i < t->n_vars; i++) {
-        const fmu_var *v = &t->vars[i];
+    /* every variable's own checks first (so that the variable named is the one at fault), then the
+     * model's checks of the values together (its reason names the variable) */
+    for (i = 0; i < 2 * t->n_vars; i++) {
+        const fmu_var *v = &t->vars[i % t->n_vars];
         const double value = v->type == FMU_REAL ? *real_at(tmp, v) : (double)*int_at(tmp, v);
         const char *bad = NULL;
-        if (v->type == FMU_REAL && !isfinite(value)) bad = "not a finite number";
-        else if (v->enum_type >= 0 && !enum_has(v, (int)value)) bad = "not one of its named values";
-        else if (v->type == FMU_BOOLEAN && value != 0 && value != 1) bad = "a Boolean must be 0 or 1";
-        else if (value < v->min) bad = "below its minimum";
-        else if (value > v->max) bad = "above its maximum";
-        else if (!fmu_model_check_value(tmp, v, value, why, sizeof why)) bad = why;
+        if (i < t->n_vars) {
+            if (v->type == FMU_REAL && !isfinite(value)) bad = "not a finite number";
+            else if (v->enum_type >= 0 && !enum_has(v, (int)value)) bad = "not one of its named values";
+            else if (v->type == FMU_BOOLEAN && value != 0 && value != 1) bad = "a Boolean must be 0 or 1";
+            else if (value < v->min) bad = "below its minimum";
+            else if (value > v->max) bad = "above its maximum";
+        } else if (!fmu_model_check_value(tmp, v, value, why, sizeof why)) {
+            inst->cb.freeMemory(tmp);
+            return fmu_error(inst, function, "the FMU state's values are rejected: %s; state refused", why);
+        }
         if (bad) {
             char shown[40];
             if (v->type == FMU_REAL) snprintf(shown, sizeof shown, "%s", shortest_num(value).s);
