@@ -228,7 +228,10 @@ int fmu_model_check_value(const fmu_instance *inst, const fmu_var *v, double val
 
 /* ---- outputs ---------------------------------------------------------------------------- */
 /* What the contact forces fd at s say, with track set (an accepted state): a stretch of redundant
- * contacts or of a foot needing more than friction (contact_auto) is logged once. */
+ * contacts or of a foot needing more than friction (contact_auto) is logged once. Both are conditions
+ * the model handles by its documented rule (minimum-norm forces, forces_unique false; the foot sticks,
+ * contact_ok_L/R false): the notice is a logger message of status fmi2Warning (category
+ * logStatusWarning, always delivered), the call's status stays fmi2OK (README_FMU.md "Status codes"). */
 static fmi2Status contact_warnings(fmu_instance *inst, const b7_sim *s, const b7_fd_result *fd, int track)
 {
     fmu_model_data *d = &inst->data;
@@ -241,7 +244,6 @@ static fmi2Status contact_warnings(fmu_instance *inst, const b7_sim *s, const b7
                 "(forces_unique = false until the rows are independent again)",
                 shortest_num(s->t).s, kind_name(s->ct.kind[0]), kind_name(s->ct.kind[1]), fd->nrows, fd->rank);
         d->redundant_reported = 1;
-        status = fmi2Warning;
     } else if (track && !fd->redundant) {
         d->redundant_reported = 0;
     }
@@ -257,7 +259,6 @@ static fmi2Status contact_warnings(fmu_instance *inst, const b7_sim *s, const b7
                         shortest_num(s->t).s, f ? "right" : "left", kind_name(s->ct.kind[f]), fabs(F[0]),
                         d->m.p.mu * F[1], f ? "R" : "L");
                 d->friction_reported[f] = 1;
-                status = fmi2Warning;
             } else if (!slip) {
                 d->friction_reported[f] = 0;
             }
@@ -502,7 +503,8 @@ fmi2Status fmu_model_values_changed(fmu_instance *inst)
 
 /* ---- stepping --------------------------------------------------------------------------- */
 /* One logEvents line per corner that changed (time, foot, corner, what, impulse); an ill-posed
- * case resolved by the policy of biped7_contact.c is a warning naming time, foot and corner. */
+ * case resolved by the policy of biped7_contact.c is a logger warning naming time, foot and corner
+ * (once per stretch), the call's status fmi2OK: the policy is the model's answer there. */
 static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
 {
     static const char *const foot[2] = {"left", "right"}, *const corner[2] = {"heel", "toe"};
@@ -530,7 +532,6 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
             fmu_log(inst, fmi2Warning, "logStatusWarning", "t = %s: contact_auto, %s %s: %s (mode now left %s, right %s)",
                     shortest_num(e->t).s, foot[pc / 2], corner[pc % 2], b7_policy_text(e->policy),
                     kind_name(e->after[0]), kind_name(e->after[1]));
-            status = fmi2Warning;
         } else if (e->policy) {
             fmu_log(inst, fmi2OK, "logEvents", "t = %s: contact_auto: %s", shortest_num(e->t).s, b7_policy_text(e->policy));
         }

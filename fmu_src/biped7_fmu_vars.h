@@ -18,7 +18,8 @@
  *   unit         a unit of B7_UNIT below, or NOUNIT
  *   start        an expression in D, the core's defaults (D.p: b7_params_default, D.o:
  *                b7_sim_options_default, D.X/D.Xd: b7_default_state), or NOSTART
- *   min, max     bounds checked by the setters (and declared in the XML), or NOMIN/NOMAX
+ *   min, max     bounds checked by the setters (and declared in the XML), or NOMIN/NOMAX: for a parameter
+ *                exactly the range the core accepts for the value itself (the constants of biped7.h)
  *   deps         what the variable depends on (ModelStructure of modelDescription.xml):
  *                computed outputs: INPUTS if the value at a communication point depends
  *                directly on the inputs Gamma1..Gamma6 (accelerations and everything computed
@@ -95,40 +96,40 @@ B7_VAR(contact_left, 2, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT,
 B7_VAR(contact_right, 3, ContactKind, PARAMETER, TUNABLE, EXACT, NOUNIT, B7_FLAT, 0, 3, MODEL, contact[1],
        "active contact of the right foot: none (0), flat (1), heel (2), toe (3); a change after initialisation is a mode switch at that communication point")
 
-B7_VAR(m0, 10, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m0, 0, NOMAX, MODEL, p.m0, "foot mass")
-B7_VAR(I0, 11, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I0, 0, NOMAX, MODEL, p.I0, "foot inertia about its centre of mass")
-B7_VAR(sx, 12, REAL, PARAMETER, FIXED, EXACT, "m", D.p.sx, NOMIN, NOMAX, MODEL, p.sx, "foot centre of mass: offset forward from the ankle")
-B7_VAR(sz, 13, REAL, PARAMETER, FIXED, EXACT, "m", D.p.sz, NOMIN, NOMAX, MODEL, p.sz, "foot centre of mass: offset down from the ankle")
-B7_VAR(hp, 14, REAL, PARAMETER, FIXED, EXACT, "m", D.p.hp, 0, NOMAX, MODEL, p.hp, "ankle height above the sole")
-B7_VAR(lp, 15, REAL, PARAMETER, FIXED, EXACT, "m", D.p.lp, 0, NOMAX, MODEL, p.lp, "heel behind the ankle")
-B7_VAR(Lp, 16, REAL, PARAMETER, FIXED, EXACT, "m", D.p.Lp, 0, NOMAX, MODEL, p.Lp, "sole length (heel to toe)")
-B7_VAR(m1, 17, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m1, 0, NOMAX, MODEL, p.m1, "shin mass")
-B7_VAR(I1, 18, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I1, 0, NOMAX, MODEL, p.I1, "shin inertia about its centre of mass")
-B7_VAR(l1, 19, REAL, PARAMETER, FIXED, EXACT, "m", D.p.l1, 0, NOMAX, MODEL, p.l1, "shin length")
-B7_VAR(s1, 20, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s1, 0, NOMAX, MODEL, p.s1, "shin centre of mass: distance from the knee (RK: from the top of the shin)")
-B7_VAR(m2, 21, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m2, 0, NOMAX, MODEL, p.m2, "thigh mass")
-B7_VAR(I2, 22, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I2, 0, NOMAX, MODEL, p.I2, "thigh inertia about its centre of mass")
-B7_VAR(l2, 23, REAL, PARAMETER, FIXED, EXACT, "m", D.p.l2, 0, NOMAX, MODEL, p.l2, "thigh length")
-B7_VAR(s2, 24, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s2, 0, NOMAX, MODEL, p.s2, "thigh centre of mass: distance from the hip")
-B7_VAR(m3, 25, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m3, 0, NOMAX, MODEL, p.m3, "trunk mass")
-B7_VAR(I3, 26, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I3, 0, NOMAX, MODEL, p.I3, "trunk inertia about its centre of mass")
-B7_VAR(s3, 27, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s3, 0, NOMAX, MODEL, p.s3, "trunk centre of mass: height above the hip")
-B7_VAR(r1, 28, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r1, 0, NOMAX, MODEL, p.r1, "RK rolling radius of the shin (ignored for CK)")
-B7_VAR(r2, 29, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r2, 0, NOMAX, MODEL, p.r2, "RK rolling radius of the thigh (ignored for CK)")
-B7_VAR(g, 30, REAL, PARAMETER, FIXED, EXACT, "m/s2", D.p.g, 0, NOMAX, MODEL, p.g, "gravity")
-B7_VAR(mu, 31, REAL, PARAMETER, FIXED, EXACT, "1", D.p.mu, 0, NOMAX, MODEL, p.mu,
+B7_VAR(m0, 10, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m0, B7_MASS_MIN, B7_MASS_MAX, MODEL, p.m0, "foot mass")
+B7_VAR(I0, 11, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I0, 0, B7_INERTIA_MAX, MODEL, p.I0, "foot inertia about its centre of mass")
+B7_VAR(sx, 12, REAL, PARAMETER, FIXED, EXACT, "m", D.p.sx, -B7_LEN_MAX, B7_LEN_MAX, MODEL, p.sx, "foot centre of mass: offset forward from the ankle")
+B7_VAR(sz, 13, REAL, PARAMETER, FIXED, EXACT, "m", D.p.sz, -B7_LEN_MAX, B7_LEN_MAX, MODEL, p.sz, "foot centre of mass: offset down from the ankle")
+B7_VAR(hp, 14, REAL, PARAMETER, FIXED, EXACT, "m", D.p.hp, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.hp, "ankle height above the sole")
+B7_VAR(lp, 15, REAL, PARAMETER, FIXED, EXACT, "m", D.p.lp, 0, B7_LEN_MAX, MODEL, p.lp, "heel behind the ankle")
+B7_VAR(Lp, 16, REAL, PARAMETER, FIXED, EXACT, "m", D.p.Lp, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.Lp, "sole length (heel to toe)")
+B7_VAR(m1, 17, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m1, B7_MASS_MIN, B7_MASS_MAX, MODEL, p.m1, "shin mass")
+B7_VAR(I1, 18, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I1, 0, B7_INERTIA_MAX, MODEL, p.I1, "shin inertia about its centre of mass")
+B7_VAR(l1, 19, REAL, PARAMETER, FIXED, EXACT, "m", D.p.l1, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.l1, "shin length")
+B7_VAR(s1, 20, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s1, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.s1, "shin centre of mass: distance from the knee (RK: from the top of the shin)")
+B7_VAR(m2, 21, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m2, B7_MASS_MIN, B7_MASS_MAX, MODEL, p.m2, "thigh mass")
+B7_VAR(I2, 22, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I2, 0, B7_INERTIA_MAX, MODEL, p.I2, "thigh inertia about its centre of mass")
+B7_VAR(l2, 23, REAL, PARAMETER, FIXED, EXACT, "m", D.p.l2, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.l2, "thigh length")
+B7_VAR(s2, 24, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s2, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.s2, "thigh centre of mass: distance from the hip")
+B7_VAR(m3, 25, REAL, PARAMETER, FIXED, EXACT, "kg", D.p.m3, B7_MASS_MIN, B7_MASS_MAX, MODEL, p.m3, "trunk mass")
+B7_VAR(I3, 26, REAL, PARAMETER, FIXED, EXACT, "kg.m2", D.p.I3, 0, B7_INERTIA_MAX, MODEL, p.I3, "trunk inertia about its centre of mass")
+B7_VAR(s3, 27, REAL, PARAMETER, FIXED, EXACT, "m", D.p.s3, B7_LEN_MIN, B7_LEN_MAX, MODEL, p.s3, "trunk centre of mass: height above the hip")
+B7_VAR(r1, 28, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r1, 0, B7_LEN_MAX, MODEL, p.r1, "RK rolling radius of the shin (ignored for CK)")
+B7_VAR(r2, 29, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r2, 0, B7_LEN_MAX, MODEL, p.r2, "RK rolling radius of the thigh (ignored for CK)")
+B7_VAR(g, 30, REAL, PARAMETER, FIXED, EXACT, "m/s2", D.p.g, 0, B7_G_MAX, MODEL, p.g, "gravity")
+B7_VAR(mu, 31, REAL, PARAMETER, FIXED, EXACT, "1", D.p.mu, 0, B7_MU_MAX, MODEL, p.mu,
        "friction coefficient, used only by the contact validity outputs contact_ok_L, contact_ok_R")
 
-B7_VAR(solver_tolerance, 40, REAL, PARAMETER, TUNABLE, EXACT, "1", D.o.tolerance, 1e-14, 1e-2, NUMERICS, o.tolerance,
+B7_VAR(solver_tolerance, 40, REAL, PARAMETER, TUNABLE, EXACT, "1", D.o.tolerance, B7_MIN_TOLERANCE, B7_MAX_TOLERANCE, NUMERICS, o.tolerance,
        "local error tolerance of the DOPRI5 integrator (relative and absolute, on every coordinate and rate); fmi2SetupExperiment's tolerance, if defined, sets it too")
-B7_VAR(solver_max_step, 41, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.max_step, 0, 1, NUMERICS, o.max_step,
-       "largest internal step of the integrator, in (0, 1] s")
-B7_VAR(contact_tolerance, 42, REAL, PARAMETER, TUNABLE, EXACT, "m", D.o.ground_tol, 0, 1, NUMERICS, o.ground_tol,
-       "a contact added by a mode switch must stand within this distance of the ground, in (0, 1) m")
+B7_VAR(solver_max_step, 41, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.max_step, B7_MIN_MAX_STEP, B7_MAX_MAX_STEP, NUMERICS, o.max_step,
+       "largest internal step of the integrator, in [1e-9, 1] s")
+B7_VAR(contact_tolerance, 42, REAL, PARAMETER, TUNABLE, EXACT, "m", D.o.ground_tol, B7_MIN_GROUND_TOL, B7_MAX_GROUND_TOL, NUMERICS, o.ground_tol,
+       "a contact added by a mode switch must stand within this distance of the ground, in [1e-12, 1] m")
 
 B7_VAR(contact_auto, 43, BOOLEAN, PARAMETER, FIXED, EXACT, NOUNIT, 0, NOMIN, NOMAX, MODEL, o.contact_auto,
        "true: the FMU decides each foot's contact itself (unilateral heel and toe corners, touchdown, lift-off and roll-over events located inside the step, plastic impacts); contact_left/contact_right are then only the initial modes")
-B7_VAR(event_tolerance, 44, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.event_tol, 0, NOMAX, NUMERICS, o.event_tol,
+B7_VAR(event_tolerance, 44, REAL, PARAMETER, TUNABLE, EXACT, "s", D.o.event_tol, B7_MIN_EVENT_TOL, B7_MAX_EVENT_TOL, NUMERICS, o.event_tol,
        "contact_auto: how closely the time of an event is located inside a step, in [1e-15, 1e-3] s")
 B7_VAR(baumgarte_alpha, 45, REAL, PARAMETER, TUNABLE, EXACT, "1/s", 20, 0, 1e6, NUMERICS, baumgarte_alpha,
        "Model Exchange only: velocity gain of the Baumgarte stabilisation of the active contacts, c'' + alpha c' + beta (c - c*) = 0 (the importer's solver does not project onto the contacts; constraint_error shows the drift); 0 with baumgarte_beta = 0: none")

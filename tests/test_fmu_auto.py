@@ -281,7 +281,7 @@ def test_denormal_max_step_is_refused_at_set_time():
     s.fmu.setupExperiment(startTime=0)
     with pytest.raises(FMICallException):
         s.set(solver_max_step=5e-324)
-    assert any("solver_max_step = 4.94066e-324" in m and "at least" in m for m in s.errors())
+    assert any("solver_max_step = 5e-324" in m and "below its minimum 1e-09" in m for m in s.errors())   # declared min
     s.free()
 
 

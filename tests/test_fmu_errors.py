@@ -92,10 +92,8 @@ def test_set_call_is_all_or_nothing():
 
 
 @pytest.mark.parametrize("name,value,words", [
-    ("m0", 0.0, ["parameter m0 = 0", "must be > 0"]),
     ("lp", 0.25, ["parameter lp = 0.25", "Lp"]),
     ("r1", 0.5, ["parameter r1 = 0.5", "l1"]),
-    ("s3", 0.0, ["parameter s3 = 0"]),
 ])
 def test_parameter_rejected_by_the_core(name, value, words):
     s = fresh()
@@ -110,8 +108,11 @@ def test_parameter_rejected_by_the_core(name, value, words):
     ("I0", -1.0, ["I0 = -1", "below its minimum 0"]),
     ("solver_tolerance", 1e-20, ["solver_tolerance = 1e-20", "minimum"]),
     ("solver_tolerance", 0.5, ["solver_tolerance = 0.5", "maximum"]),
-    ("solver_max_step", 0.0, ["solver_max_step = 0", "(0, 1]"]),
-    ("contact_tolerance", 0.0, ["contact_tolerance = 0", "(0, 1)"]),
+    ("solver_max_step", 0.0, ["solver_max_step = 0", "below its minimum 1e-09"]),
+    ("contact_tolerance", 0.0, ["contact_tolerance = 0", "below its minimum 1e-12"]),
+    ("m0", 0.0, ["m0 = 0", "below its minimum 1e-06"]),          # the physical ranges are the declared min/max
+    ("s3", 0.0, ["s3 = 0", "below its minimum 1e-06"]),
+    ("g", 1e3, ["g = 1e+03", "above its maximum 1e+02"]),
 ])
 def test_parameter_out_of_range_at_set(name, value, words):
     for init in ((False, True) if name.startswith(("solver", "contact")) else (False,)):

@@ -123,23 +123,26 @@ def test_state_out_of_range_is_named_at_initialisation(name, value, contacts):
 
 
 # ---- item 7: parameters named, with physical bounds ---------------------------------------
-@pytest.mark.parametrize("name,value,words", [
-    ("hp", 1e308, ["parameter hp = 1e+308", "physical range"]),
-    ("m3", 1e9, ["parameter m3 = 1e+09", "[1e-06, 10000] kg"]),
-    ("I2", 1e300, ["parameter I2 = 1e+300", "inertia"]),
-    ("sx", -1e300, ["parameter sx = -1e+300"]),
-    ("g", 1e6, ["parameter g = 1e+06"]),
-    ("mu", 1e308, ["parameter mu = 1e+308"]),
-    ("l1", 1e-9, ["parameter l1 = 1e-09", "physical range"]),
+@pytest.mark.parametrize("name,value,words,core_words", [
+    ("hp", 1e308, ["hp = 1e+308", "above its maximum 1e+01"], ["parameter hp = 1e+308", "physical range"]),
+    ("m3", 1e9, ["m3 = 1e+09", "above its maximum 1e+04"], ["parameter m3 = 1e+09", "[1e-06, 10000] kg"]),
+    ("I2", 1e300, ["I2 = 1e+300", "above its maximum"], ["parameter I2 = 1e+300", "inertia"]),
+    ("sx", -1e300, ["sx = -1e+300", "below its minimum -1e+01"], ["parameter sx = -1e+300"]),
+    ("g", 1e6, ["g = 1e+06", "above its maximum"], ["parameter g = 1e+06"]),
+    ("mu", 1e308, ["mu = 1e+308", "above its maximum"], ["parameter mu = 1e+308"]),
+    ("l1", 1e-9, ["l1 = 1e-09", "below its minimum 1e-06"], ["parameter l1 = 1e-09", "physical range"]),
 ])
-def test_parameter_out_of_its_physical_range_is_named(name, value, words):
+def test_parameter_out_of_its_physical_range_is_named(name, value, words, core_words):
+    """The physical range is the variable's declared min/max (issue 15 item 7): the setter refuses the
+    value naming it; the core (b7_params_check: restored states, the C API) names it with the range too."""
     s = S.Slave()
-    s.set(**{name: value})
-    s.fmu.setupExperiment()
-    s.fmu.enterInitializationMode()
-    msg = expect_error(s, s.fmu.exitInitializationMode, *words)
+    msg = expect_error(s, lambda: s.set(**{name: value}), *words)
     assert "nan" not in msg and "positive definite" not in msg
     s.free()
+    with pytest.raises(ValueError) as e:
+        S.core("RK", {name: value})
+    for w in core_words:
+        assert w in str(e.value), (w, str(e.value))
 
 
 def test_foot_without_inertia_names_the_parameters():
@@ -282,7 +285,7 @@ def test_crafted_blobs_with_a_valid_checksum_are_refused():
     refused(with_checksum(bytes(bad)), "g = nan", "not a finite number")
     bad = bytearray(blob)
     bad[g_at[0]:g_at[0] + 8] = np.float64(1e6).tobytes()
-    refused(with_checksum(bytes(bad)), "parameter g = 1e+06", "physical range")
+    refused(with_checksum(bytes(bad)), "g = 1e+06", "above its maximum")
     bad = bytearray(blob)
     bad[HEADER + 4:HEADER + 8] = (100).to_bytes(4, "little", signed=True)     # contact_left
     refused(with_checksum(bytes(bad)), "contact_left = 100")

@@ -2,7 +2,13 @@
 UndefinedBehaviorSanitizer (float-cast-overflow included) and valgrind memcheck, deserialisation
 fuzzing and random FMI call sequences with a watchdog, two threads, a long run.
 
-CI budget: a fixed seed and a few tens of seconds each. Longer runs, by environment variable:
+Time is bounded by work and CPU time, never wall time (issue 15: a loaded machine failed the fuzzer's
+5 s wall limit): the driver checks the internal steps and evaluations of every doStep of a restored
+state against the core's bound, each call's CPU time against a wide limit, and runs its budgets in CPU
+seconds; the subprocess timeouts below are generous hang guards only. The fuzzer also checks that
+event_count never decreases and is never negative across every step (issue 15 item 6).
+
+CI budget: a fixed seed and a few tens of CPU seconds each. Longer runs, by environment variable:
 
     BIPED7_FUZZ_SECONDS=600 BIPED7_RANDOM_SECONDS=600 BIPED7_FUZZ_SEED=7 .venv/bin/python -m pytest tests/test_hardening_c.py
     BIPED7_LONG_SECONDS=3600 ...    (simulated seconds of the long run; 600 in CI)
@@ -100,14 +106,22 @@ def test_scenario_under_sanitizers(asan):
     assert "32 of 32 modes" in out
 
 
+def hang_guard(seconds):
+    """Wall seconds after which a driver run counts as hung: beyond its own alarm (10 x its CPU budget
+    + 540 s), so that a loaded machine never fails a run that is only slow."""
+    return 10 * seconds + 900
+
+
 def test_deserialize_fuzzing_under_sanitizers(asan):
-    out = drive(asan, "fuzz", SEED, FUZZ_SECONDS, timeout=FUZZ_SECONDS + 120)
+    out = drive(asan, "fuzz", SEED, FUZZ_SECONDS, timeout=hang_guard(FUZZ_SECONDS))
     blobs = int(out.split(" blobs")[0].split(", ")[-1])
     assert blobs > 1000, out
+    stepped = int(out.split(" stepped")[0].split(", ")[-1])
+    assert stepped > 100, out
 
 
 def test_random_call_sequences_under_sanitizers(asan):
-    out = drive(asan, "random", SEED, RANDOM_SECONDS, timeout=RANDOM_SECONDS + 120)
+    out = drive(asan, "random", SEED, RANDOM_SECONDS, timeout=hang_guard(RANDOM_SECONDS))
     assert int(out.split(" calls")[0].split(", ")[-1]) > 10000, out
 
 
@@ -120,8 +134,8 @@ def test_valgrind_memcheck(plain):
     # fuzzed stiff state takes ~50 s under memcheck)
     slow = {"BIPED7_DRIVE_SLOWDOWN": "60"}
     drive(plain, "scenario", wrapper=vg, env=slow)
-    drive(plain, "random", SEED + 1, 3, wrapper=vg, env=slow)
-    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg, env=slow)
+    drive(plain, "random", SEED + 1, 3, wrapper=vg, env=slow, timeout=hang_guard(60 * 3))
+    drive(plain, "fuzz", SEED + 1, 3, wrapper=vg, env=slow, timeout=hang_guard(60 * 3))
 
 
 def test_two_threads_bit_identical_to_sequential(fast):

@@ -161,6 +161,30 @@ int b7_center_of_pressure(const b7_model *m, const double X[B7_NX], int foot, b7
 /* The contact is physically possible: Fz >= 0, |Fx| <= mu Fz, CoP on the sole (flat). */
 int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact kind, const double F_foot[3]);
 
+/* Physical range of every parameter (b7_params_check; README_FMU.md, "Limits"; the FMU's variable table
+ * declares them as min/max): wide enough for any walking robot
+ * from a toy to a heavy exoskeleton, narrow enough that the model's numbers stay far from overflow
+ * and D stays numerically positive definite, so that a value outside is named here and never shows
+ * up later as a derived NaN or a singular matrix. */
+#define B7_MASS_MIN 1e-6      /* kg */
+#define B7_MASS_MAX 1e4
+#define B7_LEN_MIN 1e-6       /* m: lengths and CoM distances that must be > 0 */
+#define B7_LEN_MAX 10.0       /* m: every length, offset and radius */
+#define B7_INERTIA_MAX 1e4    /* kg m^2 */
+#define B7_G_MAX 100.0        /* m/s^2 */
+#define B7_MU_MAX 100.0
+#define B7_J0_MIN 1e-12       /* kg m^2: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) */
+
+/* Accepted ranges of the solver options (b7_sim_options_check; the FMU's variable table declares them
+ * as min/max), inclusive. */
+#define B7_MIN_TOLERANCE 1e-14  /* solver_tolerance */
+#define B7_MAX_TOLERANCE 1e-2
+#define B7_MAX_MAX_STEP 1.0     /* solver_max_step, s (B7_MIN_MAX_STEP below) */
+#define B7_MIN_GROUND_TOL 1e-12 /* contact_tolerance, m: above the projection's 1e-13 */
+#define B7_MAX_GROUND_TOL 1.0
+#define B7_MIN_EVENT_TOL 1e-15  /* event_tolerance, s */
+#define B7_MAX_EVENT_TOL 1e-3
+
 /* ---- simulation ------------------------------------------------------------------------- */
 typedef struct {
     double tolerance;  /* DOPRI5 local error tolerance, relative and absolute (default 1e-10) */

@@ -45,19 +45,8 @@ const char *b7_knee_name(b7_knee k) { return k == B7_CK ? "CK" : k == B7_RK ? "R
 #define B7_FAIL(name, value, why) \
     do { b7_reason(reason, n, "parameter %s = %s: %s", name, shortest_num(value).s, why); return B7_ERR_PARAM; } while (0)
 
-/* Physical range of every parameter (README_FMU.md, "Limits"): wide enough for any walking robot
- * from a toy to a heavy exoskeleton, narrow enough that the model's numbers stay far from overflow
- * and D stays numerically positive definite, so that a value outside is named here and never shows
- * up later as a derived NaN or a singular matrix. */
-#define B7_MASS_MIN 1e-6      /* kg */
-#define B7_MASS_MAX 1e4
-#define B7_LEN_MIN 1e-6       /* m: lengths and CoM distances that must be > 0 */
-#define B7_LEN_MAX 10.0       /* m: every length, offset and radius */
-#define B7_INERTIA_MAX 1e4    /* kg m^2 */
-#define B7_G_MAX 100.0        /* m/s^2 */
-#define B7_MU_MAX 100.0
-#define B7_J0_MIN 1e-12       /* kg m^2: the foot's inertia about the ankle, I0 + m0 (sx^2 + sz^2) */
-
+/* The physical range of every parameter: B7_MASS_MIN .. B7_J0_MIN in biped7.h (also the variable table's
+ * min/max, so that modelDescription.xml declares what is accepted). */
 b7_status b7_params_check(b7_knee knee, const b7_params *p, char *reason, size_t n)
 {
     /* Table order is INTERFACE.md's; kind: 'm' a mass, 'l' a length > 0 (hp, Lp, l1, l2, s1, s2, s3),

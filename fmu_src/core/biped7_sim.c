@@ -26,22 +26,23 @@ void b7_sim_options_default(b7_sim_options *o)
 
 b7_status b7_sim_options_check(const b7_sim_options *o, char *reason, size_t n)
 {
-    if (!(o->tolerance >= 1e-14 && o->tolerance <= 1e-2)) {
-        b7_reason(reason, n, "solver_tolerance = %g: must be in [1e-14, 1e-2]", o->tolerance);
+    if (!(o->tolerance >= B7_MIN_TOLERANCE && o->tolerance <= B7_MAX_TOLERANCE)) {
+        b7_reason(reason, n, "solver_tolerance = %g: must be in [%g, %g]", o->tolerance, B7_MIN_TOLERANCE, B7_MAX_TOLERANCE);
         return B7_ERR_INPUT;
     }
-    if (!(o->max_step >= B7_MIN_MAX_STEP && o->max_step <= 1)) {
-        b7_reason(reason, n, "solver_max_step = %g: must be in (0, 1] s, and at least %g s (smaller internal steps serve "
-                  "no physical use: the doubles of the time lose them, and the work of one step would be unbounded)",
-                  o->max_step, B7_MIN_MAX_STEP);
+    if (!(o->max_step >= B7_MIN_MAX_STEP && o->max_step <= B7_MAX_MAX_STEP)) {
+        b7_reason(reason, n, "solver_max_step = %g: must be in [%g, %g] s (smaller internal steps serve no physical use: "
+                  "the doubles of the time lose them, and the work of one step would be unbounded)",
+                  o->max_step, B7_MIN_MAX_STEP, B7_MAX_MAX_STEP);
         return B7_ERR_INPUT;
     }
-    if (!(o->ground_tol > 0 && o->ground_tol < 1)) {
-        b7_reason(reason, n, "contact_tolerance = %g: must be in (0, 1) m", o->ground_tol);
+    if (!(o->ground_tol >= B7_MIN_GROUND_TOL && o->ground_tol <= B7_MAX_GROUND_TOL)) {
+        b7_reason(reason, n, "contact_tolerance = %g: must be in [%g, %g] m", o->ground_tol, B7_MIN_GROUND_TOL,
+                  B7_MAX_GROUND_TOL);
         return B7_ERR_INPUT;
     }
-    if (!(o->event_tol >= 1e-15 && o->event_tol <= 1e-3)) {
-        b7_reason(reason, n, "event_tolerance = %g: must be in [1e-15, 1e-3] s", o->event_tol);
+    if (!(o->event_tol >= B7_MIN_EVENT_TOL && o->event_tol <= B7_MAX_EVENT_TOL)) {
+        b7_reason(reason, n, "event_tolerance = %g: must be in [%g, %g] s", o->event_tol, B7_MIN_EVENT_TOL, B7_MAX_EVENT_TOL);
         return B7_ERR_INPUT;
     }
     if (o->contact_auto != 0 && o->contact_auto != 1) {

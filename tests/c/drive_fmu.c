@@ -12,7 +12,13 @@
  *   drive_fmu long SIM_SECONDS           1 kHz double support under PD control: RSS flat, state finite
  *   drive_fmu bench N [flat|flight]      N doSteps of 1 ms (flat/flat, none/none or both): us per step
  *
- * A watchdog (alarm) ends a run that hangs: any single call above CALL_LIMIT s is a failure.
+ * Time is bounded by work and CPU time, never by wall time (a loaded machine must not fail a run): a
+ * doStep of a restored state may do at most the work the core's bound allows (B7_MAX_STEPS_PER_CALL
+ * internal steps plus one per event, at most 7 evaluations each), any single call at most CALL_CPU_LIMIT
+ * s of CPU time (a wide margin: the slowest legitimate call takes ~1 s under the sanitizers), and the
+ * fuzz and random runs last SECONDS of CPU time. An alarm with a wall budget of several times that is only
+ * the last resort against a call that hangs. The fuzzer also checks that event_count never decreases and
+ * is never negative, and that last_event_time is not after the time, across every doStep.
  * Build: cc -std=c99 -I fmu_src -I fmu_src/core -I fmu_src/fmi -I <guid dir> -I <fmi headers>
  *        tests/c/drive_fmu.c fmu_src/core/[all .c] fmu_src/fmi/fmi2_common.c fmu_src/fmi/fmi2_cs.c fmu_src/fmi/fmi2_me.c fmu_src/biped7_fmu.c -lm -lpthread
  */
@@ -29,10 +35,10 @@
 #include <time.h>
 #include <unistd.h>
 
-/* s: no single FMI call may take longer (the watchdog's unit); times BIPED7_DRIVE_SLOWDOWN (an
- * instrumented run, valgrind: ~50) */
+/* s of CPU time: no single FMI call may take longer; times BIPED7_DRIVE_SLOWDOWN (an instrumented run,
+ * valgrind: ~50) */
 static double call_limit_scale = 1.0;
-#define CALL_LIMIT (5.0 * call_limit_scale)
+#define CALL_CPU_LIMIT (60.0 * call_limit_scale)
 
 static int n_fail;
 #define CHECK(cond, ...)                                                              \
@@ -49,6 +55,14 @@ static double now(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* CPU time of this process (s): what the budgets and the per-call limit count, whatever the load */
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
@@ -407,9 +421,7 @@ static void scenario(void)
         set_r(&A, "xH", 1e308);
         expect_error(&A, fmi2ExitInitializationMode(A.c), "xH", "xH = 1e308");
         fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
-        set_r(&A, "hp", 1e308);
-        fmi2EnterInitializationMode(A.c);
-        expect_error(&A, fmi2ExitInitializationMode(A.c), "parameter hp", "hp = 1e308");
+        expect_error(&A, set_r(&A, "hp", 1e308), "hp = 1e+308: above its maximum", "hp = 1e308 (its declared max)");
         fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);
         set_r(&A, "I0", 0); set_r(&A, "sx", 0); set_r(&A, "sz", 0);
         fmi2EnterInitializationMode(A.c);
@@ -461,25 +473,85 @@ static uint64_t fnv1a(const unsigned char *b, size_t n)
 
 static double worst_call;
 static char worst_what[160] = "";
-static double timed_step(inst_t *I, double h)
+static long worst_steps, worst_evals;
+
+static int get_int(inst_t *I, const char *n)
 {
-    const double t0 = now();
-    fmi2DoStep(I->c, t_of(I), h, fmi2True);
-    return now() - t0;
+    fmi2ValueReference r = var(n)->vr;
+    fmi2Integer v = -1;
+    if (fmi2GetInteger(I->c, &r, 1, &v) > fmi2Warning) return -1;
+    return v;
 }
 
-/* the genuine blobs to mutate: several machine states and modes */
+/* One doStep of a restored state: its CPU time, and (if it succeeded) the work it did checked against
+ * the core's bound; event_count and last_event_time checked before and after (monotone, >= 0, <= t). */
+static double checked_step(inst_t *I, double h)
+{
+    const b7_sim *sim = &((fmu_instance *)I->c)->data.sim;
+    const long steps0 = sim->n_steps + sim->n_rejected, evals0 = sim->n_eval;
+    const int n0 = get_int(I, "event_count");
+    const double t0 = cpu_now();
+    const fmi2Status s = fmi2DoStep(I->c, t_of(I), h, fmi2True);
+    const double dt = cpu_now() - t0;
+    CHECK(n0 >= 0, "event_count = %d before a step (negative)", n0);
+    if (s <= fmi2Warning) {
+        const long steps = sim->n_steps + sim->n_rejected - steps0, evals = sim->n_eval - evals0;
+        const int n1 = get_int(I, "event_count");
+        /* every internal step (accepted, rejected or ended by an event) is one of the loop's at most
+         * B7_MAX_STEPS_PER_CALL iterations, an event ends one, and each costs at most 7 evaluations */
+        CHECK(steps >= 0 && steps <= B7_MAX_STEPS_PER_CALL + B7_MAX_EVENTS_PER_CALL,
+              "doStep on a restored state took %ld internal steps (bound %ld)", steps,
+              B7_MAX_STEPS_PER_CALL + B7_MAX_EVENTS_PER_CALL);
+        CHECK(evals >= 0 && evals <= 7 * (steps + 1), "doStep on a restored state made %ld evaluations in %ld steps",
+              evals, steps);
+        if (steps > worst_steps) worst_steps = steps;
+        if (evals > worst_evals) worst_evals = evals;
+        CHECK(n1 >= n0, "event_count decreased over a step: %d -> %d", n0, n1);
+        CHECK(get_r(I, "last_event_time") <= t_of(I), "last_event_time %g after the time %g", get_r(I, "last_event_time"),
+              t_of(I));
+    }
+    return dt;
+}
+
+/* contact_auto, both feet free and flat 5 cm above the ground (knee 1 CK, 2 RK) */
+static fmi2Status start_drop(inst_t *I, int knee)
+{
+    fmi2Status s = fmi2SetupExperiment(I->c, fmi2False, 0, 0.0, fmi2False, 0);
+    double zH = 0;
+    if (s <= fmi2Warning) s = set_b(I, "contact_auto", 1);
+    if (s <= fmi2Warning) s = set_i(I, "knee", knee);
+    if (s <= fmi2Warning) s = set_i(I, "contact_left", 0);
+    if (s <= fmi2Warning) s = set_i(I, "contact_right", 0);
+    if (s <= fmi2Warning) s = fmi2EnterInitializationMode(I->c);
+    if (s <= fmi2Warning) zH = get_r(I, "zH");
+    if (s <= fmi2Warning) s = set_r(I, "zH", zH + 0.05);
+    if (s <= fmi2Warning) s = fmi2ExitInitializationMode(I->c);
+    return s;
+}
+
+#define N_GENUINE 11
+/* the genuine blobs to mutate: several machine states and modes, and contact_auto before and after its
+ * first landing (its event counter, last event time, indicators and report flags in play) */
 static size_t genuine_blobs(unsigned char **blobs, int max)
 {
     inst_t A;
     int k = 0, modes[6][3] = {{2, 1, 1}, {1, 1, 0}, {2, 2, 3}, {1, 0, 0}, {2, 3, 1}, {1, 1, 2}};
     size_t size = 0;
     make(&A, "gen");
-    for (k = 0; k < max && k < 8; k++) {
+    for (k = 0; k < max && k < N_GENUINE; k++) {
         fmi2FMUstate st = NULL;
         fmi2Reset(A.c);
         if (k == 6) fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0);                 /* instantiated */
         else if (k == 7) { fmi2SetupExperiment(A.c, 0, 0, 0, 0, 0); fmi2EnterInitializationMode(A.c); }
+        else if (k == 8) { CHECK(start_drop(&A, 1) <= fmi2Warning, "drop start: %s", A.log.last); steps(&A, 20, 1e-3, 0); }
+        else if (k == 9) {
+            CHECK(start_drop(&A, 2) <= fmi2Warning, "drop start: %s", A.log.last);
+            steps(&A, 130, 1e-3, 0);
+            CHECK(get_int(&A, "event_count") >= 1, "the drop did not land: %s", A.log.last);
+        } else if (k == 10) {
+            CHECK(start_drop(&A, 1) <= fmi2Warning, "drop start: %s", A.log.last);
+            steps(&A, 140, 1e-3, 1);
+        }
         else { start(&A, modes[k][0], modes[k][1], modes[k][2]); steps(&A, 10, 1e-3, 1); }
         fmi2GetFMUstate(A.c, &st);
         fmi2SerializedFMUstateSize(A.c, st, &size);
@@ -495,18 +567,18 @@ static void fuzz(uint64_t seed, double seconds)
 {
     static const double special[] = {NAN, INFINITY, -INFINITY, 0.0, -0.0, 1.0, -1.0, 1e308, -1e308, 5e-324,
                                      1e-300, 1e10, -1e10, 1e6, 100.0, 1e-3, 2.0, 3.0, 1e-14, 0.5};
-    unsigned char *blobs[8], *b;
-    const size_t size = genuine_blobs(blobs, 8);
+    unsigned char *blobs[N_GENUINE], *b;
+    const size_t size = genuine_blobs(blobs, N_GENUINE);
     const size_t body = size - 8;
     long n = 0, accepted = 0, stepped = 0, skipped = 0, flips = 0;
-    const double t_end = now() + seconds;
+    const double t_end = cpu_now() + seconds;
     inst_t I;
     rng_state = seed;
     b = (unsigned char *)malloc(size + 16);
     make(&I, "fuzz");
-    while (now() < t_end) {
+    while (cpu_now() < t_end) {
         const int kind = (int)(rnd() % 10);
-        const unsigned char *g = blobs[rnd() % 8];
+        const unsigned char *g = blobs[rnd() % N_GENUINE];
         size_t len = size, i;
         int fix = 1, m, nm;
         fmi2FMUstate st = NULL;
@@ -561,13 +633,13 @@ static void fuzz(uint64_t seed, double seconds)
                     for (j = 0; j < 6; j++) gmax = fmax(gmax, fabs(get_r(&I, GAMMA[j])));
                     {
                         const double ms = get_r(&I, "solver_max_step"), tol = get_r(&I, "solver_tolerance");
-                        dt = timed_step(&I, 1e-3);
+                        dt = checked_step(&I, 1e-3);
                         if (dt > worst_call) {
                             worst_call = dt;
                             snprintf(worst_what, sizeof worst_what, "solver_max_step %g, solver_tolerance %g, |Gamma| %g",
                                      ms, tol, gmax);
                         }
-                        CHECK(dt < CALL_LIMIT, "doStep on a restored state took %.1f s", dt);
+                        CHECK(dt < CALL_CPU_LIMIT, "doStep on a restored state took %.1f s of CPU time", dt);
                         stepped++;
                         read_all(&I, NULL);
                     }
@@ -578,10 +650,11 @@ static void fuzz(uint64_t seed, double seconds)
         if (((fmu_instance *)I.c)->state == FMU_ST_ERROR || rnd() % 16 == 0) fmi2Reset(I.c);
     }
     printf("fuzz: seed %llu, %ld blobs (%ld bit flips), %ld accepted, %ld stepped, %ld not stepped "
-           "(none: every doStep is bounded), slowest doStep %.3f s (%s)\n",
-           (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_call, worst_what);
+           "(none: every doStep is bounded), most work in one doStep %ld internal steps, %ld evaluations, "
+           "slowest doStep %.3f s of CPU time (%s)\n",
+           (unsigned long long)seed, n, flips, accepted, stepped, skipped, worst_steps, worst_evals, worst_call, worst_what);
     drop(&I);
-    for (n = 0; n < 8; n++) free(blobs[n]);
+    for (n = 0; n < N_GENUINE; n++) free(blobs[n]);
     free(b);
 }
 
@@ -609,15 +682,15 @@ static void random_calls(uint64_t seed, double seconds)
     inst_t I[3];
     fmi2FMUstate saved[3] = {NULL, NULL, NULL};
     const fmu_tables *t = fmu_model_tables();
-    const double t_end = now() + seconds;
+    const double t_end = cpu_now() + seconds;
     long calls = 0, errors = 0;
     int k;
     rng_state = seed;
     for (k = 0; k < 3; k++) make(&I[k], k == 0 ? "r0" : k == 1 ? "r1" : "r2");
-    while (now() < t_end) {
+    while (cpu_now() < t_end) {
         inst_t *X = &I[rnd() % 3];
         const int op = (int)(rnd() % 20);
-        const double t0 = now();
+        const double t0 = cpu_now();
         fmi2Status s = fmi2OK;
         const int st_i = (int)(X - I);
         if (!X->c) { make(X, "again"); continue; }
@@ -631,7 +704,16 @@ static void random_calls(uint64_t seed, double seconds)
             const double hs[] = {1e-3, 1e-3, 1e-4, 5e-3, 0.02, 0.0, -1e-3, NAN, 1e-15, 3.3e-4};
             const double h = hs[rnd() % 10];
             const double tt = rnd() % 8 ? t_of(X) : t_of(X) + 1;
+            const fmu_instance *xi = (const fmu_instance *)X->c;
+            const long n0 = xi->data.sim.event_count;
+            const int can_read = xi->state == FMU_ST_STEP_COMPLETE;
             s = fmi2DoStep(X->c, tt, h, fmi2True);
+            if (can_read) {
+                /* event_count: never negative, never decreasing over a step (an error keeps the state) */
+                CHECK(n0 >= 0 && xi->data.sim.event_count >= n0 && xi->data.event_count >= 0,
+                      "event_count %ld -> %ld (FMI Integer %d) over a doStep with status %d", n0,
+                      xi->data.sim.event_count, xi->data.event_count, (int)s);
+            }
             break;
         }
         case 6: case 7: case 8: {
@@ -678,16 +760,17 @@ static void random_calls(uint64_t seed, double seconds)
         calls++;
         if (s == fmi2Error) errors++;
         {
-            const double dt = now() - t0;
+            const double dt = cpu_now() - t0;
             if (dt > worst_call) worst_call = dt;
-            CHECK(dt < CALL_LIMIT, "call %d took %.1f s", op, dt);
+            CHECK(dt < CALL_CPU_LIMIT, "call %d took %.1f s of CPU time", op, dt);
         }
     }
     for (k = 0; k < 3; k++) {
         if (I[k].c && saved[k]) fmi2FreeFMUstate(I[k].c, &saved[k]);
         drop(&I[k]);
     }
-    printf("random: seed %llu, %ld calls, %ld errors, slowest call %.3f s\n", (unsigned long long)seed, calls, errors, worst_call);
+    printf("random: seed %llu, %ld calls, %ld errors, slowest call %.3f s of CPU time\n", (unsigned long long)seed, calls,
+           errors, worst_call);
 }
 
 /* ---- two threads --------------------------------------------------------------------------- */
@@ -851,8 +934,9 @@ int main(int argc, char **argv)
         call_limit_scale = atof(getenv("BIPED7_DRIVE_SLOWDOWN"));
     signal(SIGALRM, on_alarm);
     if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); me_scenario(); }
-    else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); fuzz(seed, seconds); }
-    else if (strcmp(mode, "random") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); random_calls(seed, seconds); }
+    /* the budgets are CPU seconds; the wall alarm only catches a hang, with room for a loaded machine */
+    else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(10 * seconds + 4 * CALL_CPU_LIMIT + 300)); fuzz(seed, seconds); }
+    else if (strcmp(mode, "random") == 0) { alarm((unsigned)(10 * seconds + 4 * CALL_CPU_LIMIT + 300)); random_calls(seed, seconds); }
     else if (strcmp(mode, "threads") == 0) { alarm(300); threads(); }
     else if (strcmp(mode, "long") == 0) { long_run(argc > 2 ? atof(argv[2]) : 600); }
     else if (strcmp(mode, "bench") == 0) { bench(argc > 2 ? atol(argv[2]) : 20000, argc > 3 ? argv[3] : NULL); }
