@@ -106,7 +106,7 @@ DROP = 0.05
 
 
 def falling(steps=20, knee="CK"):
-    """contact_auto, both feet free, `steps` ms into a 5 cm drop; None steps: just initialised (t = 0)."""
+    """contact_auto, both feet free, `steps` ms into a 5 cm drop (0: just initialised, t = 0)."""
     core = S.core(knee)
     X, _ = core.default_state()
     X[0] = X[5] = 0.05
@@ -132,20 +132,21 @@ def landed():
     return b, n
 
 
-@pytest.fixture(scope="module")
-def at_start():
-    s = falling(0)
+def falling_blob(steps):
+    s = falling(steps)
     b = blob_of(s)
     s.free()
     return b
+
+
+@pytest.fixture(scope="module")
+def at_start():
+    return falling_blob(0)
 
 
 @pytest.fixture(scope="module")
 def in_flight():
-    s = falling(20)
-    b = blob_of(s)
-    s.free()
-    return b
+    return falling_blob(20)
 
 
 def test_layout_reads_the_genuine_values(landed, at_start):
@@ -171,6 +172,10 @@ def test_event_count_at_the_end_of_its_range_is_refused(landed):
     # at the bound itself: accepted, and a landing from there counts on (no overflow)
     s = restored(crafted(b, **{"sim.event_count": LONG_MAX // 2, "event_count": 2147483647}))
     assert s.get("event_count") == 2147483647       # the FMI Integer saturates
+    for _ in range(300):
+        s.step()
+    assert s.get("event_count") == 2147483647
+    assert read(blob_of(s), "sim.event_count") > LONG_MAX // 2
     s.free()
 
 

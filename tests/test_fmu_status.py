@@ -35,14 +35,18 @@ def lift_torques(knee="RK"):
     return core.inverse_dynamics(X, Xd, np.zeros(9), "flat", "flat")[0] + np.array([0.0, 0.0, 20.0, -20.0, 0.0, 0.0])
 
 
-def redundant():
-    """Both legs vertical, feet flat: dependent contact rows (minimum-norm forces)."""
+def vertical_legs():
+    """Start values with both legs vertical, feet flat: dependent contact rows (minimum-norm forces)."""
     X, _ = S.core("RK").default_state()
     X[1:5] = 0
     X[8] = 0.06 + 0.8
+    return S.start_dict(X)
+
+
+def redundant():
     s = S.Slave("status")
     calls = watch(s)
-    s.start(S.start_dict(X))
+    s.start(vertical_legs())
     return s, calls, 100, "forces are not unique"
 
 
@@ -92,12 +96,9 @@ def test_model_exchange_handled_condition_returns_ok_and_is_logged():
     (Not fmpy's simulate_fmu with a logger: that leaves fmpy's process-wide logger proxy pointing at a
     callback it frees.)"""
     import me_support as M
-    X, _ = S.core("RK").default_state()
-    X[1:5] = 0
-    X[8] = 0.06 + 0.8
     me = M.ME("status")
     calls = watch(me)
-    me.start(S.start_dict(X))
+    me.start(vertical_legs())
     M.integrate(me, 0.05, rtol=1e-8, atol=1e-8)
     for _ in range(3):
         me.fmu.completedIntegratorStep()
