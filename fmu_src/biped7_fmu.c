@@ -114,7 +114,7 @@ static const fmu_unit units[] = {
 
 static const char *const log_categories[] = {
     "logEvents", "mode switches and contact events (contact_auto: one line per corner: time, foot, corner, what, impulse), the projection of the initial state",
-    "logStatusWarning", "warnings (always logged)",
+    "logStatusWarning", "notices of conditions the model handles by its documented rule (the call returns fmi2OK) and warnings (the call returns fmi2Warning: a start the FMU moved onto the contacts); always logged",
     "logStatusError", "errors (always logged)",
 };
 
