@@ -79,13 +79,13 @@ def test_free_foot_push_far_from_the_origin():
 
 
 def test_legs_wound_by_a_thousand_turns():
-    """Shin, thigh and trunk angles shifted by 2 pi 1000 are the same pose: same motion (angles
-    modulo the turns) as the unwound pose. (A flat foot's angle is held at 0 itself, not modulo a
-    turn: winding the feet is a start off the contacts, see the start-correction limit.)"""
+    """Every angle (the flat feet's too) shifted by 2 pi 1000 is the same pose: same motion (angles
+    modulo the turns) as the unwound pose. (A flat foot is held at the multiple of pi nearest its
+    angle, issue 15: a wound foot is held where it is, not unwound through the body.)"""
     c = S.core()
     X, _ = c.default_state()
     turns = 2 * math.pi * 1000
-    legs = (1, 2, 3, 4, 6)
+    legs = (0, 1, 2, 3, 4, 5, 6)
     wound = {n: float(X[i] + (turns if i in legs else 0.0)) for i, n in enumerate(S.X_NAMES)}
     y0, _ = run({}, 0.3, push=2.0)
     y, worst = run(wound, 0.3, push=2.0)
@@ -196,7 +196,9 @@ def test_outputs_refused_in_the_error_state_before_initialisation():
 
 
 # ---- item 4: a start far off the contacts ---------------------------------------------------
-@pytest.mark.parametrize("start,coordinate", [({"zH": 10.0}, None), ({"q0": 2 * math.pi}, "q0"), ({"zH": 0.2}, None)])
+# (q0 = 1.2 rad: a flat foot is held at the multiple of pi nearest its angle, here 0; a foot wound by
+# 2 pi is held at 2 pi, test_legs_wound_by_a_thousand_turns)
+@pytest.mark.parametrize("start,coordinate", [({"zH": 10.0}, None), ({"q0": 1.2}, "q0"), ({"zH": 0.2}, None)])
 def test_start_far_off_the_contacts_is_an_error_naming_the_coordinate(start, coordinate):
     s = S.Slave()
     s.fmu.setupExperiment()

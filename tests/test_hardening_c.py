@@ -24,6 +24,7 @@ ROOT = S.ROOT
 OUT = ROOT / "build" / "drive"
 FUZZ_SECONDS = float(os.environ.get("BIPED7_FUZZ_SECONDS", "20"))
 RANDOM_SECONDS = float(os.environ.get("BIPED7_RANDOM_SECONDS", "15"))
+EVENTS_SECONDS = float(os.environ.get("BIPED7_EVENTS_SECONDS", "15"))
 SEED = int(os.environ.get("BIPED7_FUZZ_SEED", "1"))
 LONG_SECONDS = float(os.environ.get("BIPED7_LONG_SECONDS", "600"))
 SANITIZE = ["-fsanitize=address,undefined,float-cast-overflow", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
@@ -109,6 +110,16 @@ def test_deserialize_fuzzing_under_sanitizers(asan):
 def test_random_call_sequences_under_sanitizers(asan):
     out = drive(asan, "random", SEED, RANDOM_SECONDS, timeout=RANDOM_SECONDS + 120)
     assert int(out.split(" calls")[0].split(", ")[-1]) > 10000, out
+
+
+def test_no_event_adds_energy(fast):
+    """Random contact_auto runs (drive_fmu events): every event instant isolated in a step of <= 1e-8 s
+    by halving from a saved FMU state; across it the kinetic energy and Ekin + Epot, computed from the
+    state before and after (not from the event log), grow by no more than the torques' work in that
+    step (1e-6 relative); event_count and last_event_time never decrease."""
+    out = drive(fast, "events", SEED, EVENTS_SECONDS, timeout=EVENTS_SECONDS + 120)
+    n = int(out.split("steps, ")[1].split(" event")[0])
+    assert n >= 5, out
 
 
 def test_valgrind_memcheck(plain):

@@ -523,10 +523,12 @@ static int residuals(const b7_model *m, const double X[B7_NX], const double Xd[B
     for (f = 0; f < 2; f++) {
         double Af[3 * B7_NX], c[3];
         const int n = ct->kind[f] == B7_NONE ? 0 : b7_contact_rows(m, f, ct->kind[f], Xr, NULL, Af, NULL, c);
+        double q_t = 0, z_t = 0;
+        if (ct->kind[f] == B7_FLAT) b7_flat_target(m, X[foot_index[f]], &q_t, &z_t);
         for (r = 0; r < n; r++, k++) {
             memcpy(A[k], Af + B7_NX * r, sizeof A[k]);
             phi[k] = r == 0 ? (X[7] - ct->anchor_x[f]) + c[0]
-                   : r == 1 ? (X[8] - (ct->kind[f] == B7_FLAT ? m->p.hp : 0)) + c[1] : c[2];
+                   : r == 1 ? (X[8] - z_t) + c[1] : q_t != 0 ? c[2] - q_t : c[2];
             vel[k] = 0;
             for (i = 0; i < B7_NX; i++) vel[k] += A[k][i] * Xd[i];
             foot_of[k] = f;

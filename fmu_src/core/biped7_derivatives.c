@@ -256,8 +256,10 @@ static b7_status prep_init(const b7_model *m, const double X[B7_NX], const doubl
         p->beta = beta;
         for (f = 0, k = 0; f < 2; f++) {
             const int nr = ct->kind[f] == B7_FLAT ? 3 : ct->kind[f] == B7_NONE ? 0 : 2;
+            double q_t = 0, z_t = 0;
+            if (ct->kind[f] == B7_FLAT) b7_flat_target(m, X[f == 0 ? 0 : 5], &q_t, &z_t);
             for (i = 0; i < nr; i++, k++)
-                p->target[k] = i == 0 ? ct->anchor_x[f] : i == 1 && ct->kind[f] == B7_FLAT ? m->p.hp : 0;
+                p->target[k] = i == 0 ? ct->anchor_x[f] : i == 1 ? z_t : q_t;
         }
     }
     if (st != B7_OK) return st;
@@ -565,7 +567,9 @@ b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double 
         const int nr = b7_contact_rows_trig(m, &t, X, NULL, f, kind, A, NULL, c);
         for (k = 0; k < nr; k++) {
             /* constraint_error = max_k |c_k - target_k|: the derivative of the largest (the first at a tie) */
-            const double target = k == 0 ? ct->anchor_x[f] : k == 1 && kind == B7_FLAT ? m->p.hp : 0;
+            double q_t = 0, z_t = 0, target;
+            if (kind == B7_FLAT) b7_flat_target(m, X[f == 0 ? 0 : 5], &q_t, &z_t);
+            target = k == 0 ? ct->anchor_x[f] : k == 1 ? z_t : q_t;
             const double r = c[k] - target;
             dc[k] = dot9(A + B7_NX * k, dX);
             if (fabs(r) > worst) { worst = fabs(r); d->constraint_error = r >= 0 ? dc[k] : -dc[k]; }

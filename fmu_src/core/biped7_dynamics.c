@@ -454,9 +454,11 @@ static int contact_residual(const b7_model *m, const b7_stack *S, const double X
     int f, k = 0, i, j;
     for (f = 0; f < 2; f++) {
         for (i = 0; i < S->nrow[f]; i++, k++) {
-            double target = 0, base = 0;
+            double target = 0, base = 0, q_t = 0, z_t = 0;
+            if (ct->kind[f] == B7_FLAT) b7_flat_target(m, X[f == 0 ? 0 : 5], &q_t, &z_t);
             if (i == 0) { target = ct->anchor_x[f]; base = X[7] - target; }
-            else if (i == 1) { target = ct->kind[f] == B7_FLAT ? m->p.hp : 0; base = X[8] - target; }
+            else if (i == 1) { target = z_t; base = X[8] - target; }
+            else if (q_t != 0) { target = q_t; base = -q_t; }   /* flat angle row (b7_flat_target) */
             phi[k] = base + S->c[k];
             if (floor) {
                 double mag = fabs(target);
@@ -564,7 +566,7 @@ int b7_contact_ok(const b7_model *m, const double X[B7_NX], int foot, b7_contact
         if (!cop_trig(m, &t, X, foot, kind, F, &x)) return F[1] == 0 && F[2] == 0;
         b7_contact_rows_trig(m, &t, X, NULL, foot, B7_HEEL, NULL, NULL, heel);
         b7_contact_rows_trig(m, &t, X, NULL, foot, B7_TOE, NULL, NULL, toe);
-        return x >= heel[0] && x <= toe[0];
+        return x >= fmin(heel[0], toe[0]) && x <= fmax(heel[0], toe[0]);   /* an upside-down sole: heel ahead */
     }
     return 1;
 }

@@ -5,6 +5,7 @@
 #include "biped7.h"
 #include "num_format.h"
 
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 
@@ -34,6 +35,23 @@ b7_status b7_forward_dynamics_trusted(const b7_model *m, const double X[B7_NX], 
                                       b7_fd_result *out, char *reason, size_t n);
 int b7_contact_rows_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                          int foot, b7_contact kind, double *A, double *adot, double *c);
+
+/* The pose a flat foot is held at (the targets of A_c flat's z and angle rows): the foot angle at the
+ * multiple k pi of pi nearest its angle q, the ankle at z = hp cos(k pi) = +-hp, so that heel and toe
+ * are on the ground. k = 0 (the paper's flat foot: angle 0, ankle at z = hp) unless the foot has
+ * turned by more than pi/2. Departs from the paper (target angle 0 always): a foot wound by full
+ * turns is held where it is, not unwound through the body, and one upside down (k odd: the sole
+ * faces up, the ankle is below the ground) rests on the same two corners, the only parts of the
+ * robot that touch the ground. A held foot stays within nanometres of its target, so k never
+ * changes while it is held (issue 15: a heel -> flat roll-over of an upside-down foot was
+ * projected onto angle 0, a half turn through the body, +29 J of kinetic energy). */
+static inline void b7_flat_target(const b7_model *m, double q, double *q_target, double *z_target)
+{
+    const double pi = 3.14159265358979323846, k = nearbyint(q / pi);
+    if (k == 0) { *q_target = 0; *z_target = m->p.hp; return; }
+    *q_target = k * pi;
+    *z_target = fmod(k, 2.0) != 0 ? -m->p.hp : m->p.hp;
+}
 
 static inline void b7_reason(char *buf, size_t n, const char *fmt, ...)
 {

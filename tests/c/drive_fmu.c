@@ -8,6 +8,7 @@
  *   drive_fmu scenario                   every mode, switch, state, reset and bad input
  *   drive_fmu fuzz SEED SECONDS          deserialisation fuzzing: random, mutated and checksum-fixed blobs
  *   drive_fmu random SEED SECONDS        random FMI call sequences on up to three instances
+ *   drive_fmu events SEED SECONDS        random contact_auto runs: no event adds energy (each event isolated)
  *   drive_fmu threads                    two instances in two threads == the same runs one after the other
  *   drive_fmu long SIM_SECONDS           1 kHz double support under PD control: RSS flat, state finite
  *   drive_fmu bench N [flat|flight]      N doSteps of 1 ms (flat/flat, none/none or both): us per step
@@ -690,6 +691,150 @@ static void random_calls(uint64_t seed, double seconds)
     printf("random: seed %llu, %ld calls, %ld errors, slowest call %.3f s\n", (unsigned long long)seed, calls, errors, worst_call);
 }
 
+/* ---- no event adds energy ---------------------------------------------------------------------- */
+/* Random contact_auto runs (either knee, both feet free 1..8 cm up and moving, torques |Gamma| <= 5 N.m
+ * changed at random, communication steps log-uniform in [1e-5, 0.03] s). Every doStep that makes
+ * events is redone from its saved FMU state, halving, until each event instant sits in a step of at
+ * most EV_ISOLATE s; over that step the energy of the state just before and just after (computed
+ * here, by the core's kinematics, from the 18 state variables read from the FMU, not from the event
+ * log) may grow only by the torques' work in it (bounded by sum |Gamma_i| max |dth_i| dt) and the
+ * README's 1e-6 relative: Ekin (plus gravity's work bound) and Ekin + Epot. event_count and
+ * last_event_time never decrease. Returns the events checked. */
+#define EV_ISOLATE 1e-8
+static const char *const TH6[6] = {"th1", "th2", "th3", "th4", "th5", "th6"};
+static const char *const DTH6[6] = {"dth1", "dth2", "dth3", "dth4", "dth5", "dth6"};
+
+typedef struct { double t, Ekin, Epot, dth[6]; int count; double last; } ev_snap;
+
+static void snap(inst_t *I, const b7_model *m, ev_snap *o)
+{
+    double X[9], Xd[9];
+    b7_kinematics k;
+    fmi2ValueReference r = var("event_count")->vr;
+    fmi2Integer cnt = 0;
+    int j;
+    for (j = 0; j < 9; j++) { X[j] = get_r(I, XN[j]); Xd[j] = get_r(I, XN[9 + j]); }
+    b7_kinematics_eval(m, X, Xd, &k);
+    o->t = t_of(I);
+    o->Ekin = k.Ekin;
+    o->Epot = k.Epot;
+    for (j = 0; j < 6; j++) o->dth[j] = k.dth[j];
+    fmi2GetInteger(I->c, &r, 1, &cnt);
+    o->count = cnt;
+    o->last = get_r(I, "last_event_time");
+}
+
+/* the step [a, a + h] (a's state in *st) holds an event instant: check the energy across each one */
+static int check_events_in(inst_t *I, const b7_model *m, const double G[6], fmi2FMUstate *st, double h, int *n_checked,
+                           const char *run)
+{
+    ev_snap a, b;
+    double t_end;
+    int n_here = 0;
+    CHECK(fmi2SetFMUstate(I->c, *st) == fmi2OK, "%s: restore", run);
+    snap(I, m, &a);
+    t_end = a.t + h;
+    while (a.t < t_end) {
+        if (++n_here > 40) return fmi2DoStep(I->c, a.t, t_end - a.t, fmi2True) <= fmi2Warning;   /* a burst: enough of it */
+        double hh = t_end - a.t;
+        /* the first event of [a.t, t_end]: halve until it sits in a step of <= EV_ISOLATE */
+        for (;;) {
+            if (fmi2DoStep(I->c, a.t, hh, fmi2True) > fmi2Warning) return 0;
+            snap(I, m, &b);
+            CHECK(b.count >= a.count && b.last >= a.last, "%s: event_count %d -> %d, last_event_time %.17g -> %.17g",
+                  run, a.count, b.count, a.last, b.last);
+            if (b.count == a.count) break;              /* no event in [a.t, a.t + hh] */
+            if (hh <= EV_ISOLATE) {
+                double work = 0, grav, tol;
+                int j;
+                for (j = 0; j < 6; j++) work += fabs(G[j]) * fmax(fabs(a.dth[j]), fabs(b.dth[j])) * hh;
+                grav = m->M * m->p.g * 20.0 * hh;      /* |vz_CoM| < 20 m/s in these runs */
+                tol = 1e-6 * (a.Ekin + 1.0) + work;
+                CHECK(b.Ekin <= a.Ekin + tol + grav, "%s: an event at t = %.15g adds kinetic energy: %.9g J -> %.9g J (torque work "
+                      "bound %.3g J)", run, b.t, a.Ekin, b.Ekin, work);
+                CHECK(b.Ekin + b.Epot <= a.Ekin + a.Epot + tol, "%s: an event at t = %.15g adds energy: Ekin + Epot %.9g J -> "
+                      "%.9g J (torque work bound %.3g J)", run, b.t, a.Ekin + a.Epot, b.Ekin + b.Epot, work);
+                (*n_checked)++;
+                break;
+            }
+            CHECK(fmi2SetFMUstate(I->c, *st) == fmi2OK, "%s: restore", run);
+            hh *= 0.5;
+        }
+        a = b;
+        fmi2FreeFMUstate(I->c, st);
+        CHECK(fmi2GetFMUstate(I->c, st) == fmi2OK, "%s: save", run);
+        if (t_end - a.t < 1e-12 * (1 + fabs(t_end))) break;
+    }
+    return 1;
+}
+
+static void event_energy(uint64_t seed, double seconds)
+{
+    const double t_stop = now() + seconds;
+    long runs = 0, steps_done = 0;
+    int n_checked = 0;
+    rng_state = seed;
+    while (now() < t_stop) {
+        inst_t I;
+        b7_params p;
+        b7_model m;
+        char why[B7_REASON_LEN], run[96];
+        double G[6];
+        const int knee = 1 + (int)(rnd() % 2);
+        int j, k;
+        fmi2FMUstate st = NULL;
+        make(&I, "energy");
+        b7_params_default(&p);
+        b7_model_init(&m, (b7_knee)knee, &p, why, sizeof why);
+        snprintf(run, sizeof run, "run %ld (seed %llu, knee %d)", runs, (unsigned long long)seed, knee);
+        fmi2SetupExperiment(I.c, fmi2False, 0, 0.0, fmi2False, 0);
+        set_i(&I, "knee", knee);
+        set_b(&I, "contact_auto", 1);
+        set_i(&I, "contact_left", 0);
+        set_i(&I, "contact_right", 0);
+        fmi2EnterInitializationMode(I.c);
+        {   /* one run in three with the feet at any angle (upside down included), dropped from higher */
+            const int wild = rnd() % 3 == 0;
+            set_r(&I, "zH", get_r(&I, "zH") + 0.01 + 0.07 * urand() + (wild ? 0.15 : 0));
+            for (j = 0; j < 7; j++) {
+                char qn[4] = {'q', (char)('0' + j), 0, 0}, dn[5] = {'d', 'q', (char)('0' + j), 0, 0};
+                if (wild && (j == 0 || j == 5)) set_r(&I, qn, (urand() - 0.5) * 7.0);
+                else if (j != 1 && j != 2) set_r(&I, qn, get_r(&I, qn) + 0.1 * (urand() - 0.5) * 2);
+                set_r(&I, dn, (urand() - 0.5) * 1.5);
+            }
+        }
+        set_r(&I, "dxH", (urand() - 0.5) * 1.0);
+        if (fmi2ExitInitializationMode(I.c) > fmi2Warning) { drop(&I); runs++; continue; }
+        for (j = 0; j < 6; j++) G[j] = 0;
+        for (k = 0; k < 400 && t_of(&I) < 1.0 && now() < t_stop; k++) {
+            const double h = pow(10.0, -5 + 3.5 * urand());
+            ev_snap a, b;
+            if (rnd() % 3 == 0) {
+                j = (int)(rnd() % 6);
+                G[j] = (urand() - 0.5) * 10;
+                set_r(&I, GAMMA[j], G[j]);
+            }
+            snap(&I, &m, &a);
+            if (getenv("DRIVE_EVENTS_VERBOSE")) fprintf(stderr, "%s t = %g h = %g count %d wall %.3f\n", run, a.t, h, a.count, now());
+            CHECK(fmi2GetFMUstate(I.c, &st) == fmi2OK, "%s: save", run);
+            if (fmi2DoStep(I.c, a.t, h, fmi2True) > fmi2Warning) {   /* a cascade: not this check's business */
+                if (getenv("DRIVE_EVENTS_VERBOSE")) fprintf(stderr, "%s stops at t = %g: %s\n", run, t_of(&I), I.log.last);
+                break;
+            }
+            steps_done++;
+            snap(&I, &m, &b);
+            CHECK(b.count >= a.count, "%s: event_count %d -> %d", run, a.count, b.count);
+            if (b.count > a.count && !check_events_in(&I, &m, G, &st, h, &n_checked, run)) break;
+        }
+        if (st) fmi2FreeFMUstate(I.c, &st);
+        drop(&I);
+        runs++;
+    }
+    CHECK(n_checked > 0, "no event was checked");
+    printf("events: seed %llu, %ld runs, %ld steps, %d event instants checked for energy\n", (unsigned long long)seed, runs,
+           steps_done, n_checked);
+}
+
 /* ---- two threads --------------------------------------------------------------------------- */
 typedef struct { int knee, left, right, n; double out[512]; fmi2Status status; } job_t;
 
@@ -853,10 +998,11 @@ int main(int argc, char **argv)
     if (strcmp(mode, "scenario") == 0) { alarm(600); scenario(); me_scenario(); }
     else if (strcmp(mode, "fuzz") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); fuzz(seed, seconds); }
     else if (strcmp(mode, "random") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 30)); random_calls(seed, seconds); }
+    else if (strcmp(mode, "events") == 0) { alarm((unsigned)(seconds + 2 * CALL_LIMIT + 60)); event_energy(seed, seconds); }
     else if (strcmp(mode, "threads") == 0) { alarm(300); threads(); }
     else if (strcmp(mode, "long") == 0) { long_run(argc > 2 ? atof(argv[2]) : 600); }
     else if (strcmp(mode, "bench") == 0) { bench(argc > 2 ? atol(argv[2]) : 20000, argc > 3 ? argv[3] : NULL); }
-    else { fprintf(stderr, "usage: drive_fmu scenario|fuzz SEED S|random SEED S|threads|long SIM_S|bench N\n"); return 2; }
+    else { fprintf(stderr, "usage: drive_fmu scenario|fuzz SEED S|random SEED S|events SEED S|threads|long SIM_S|bench N\n"); return 2; }
     if (n_fail) fprintf(stderr, "%d checks failed\n", n_fail);
     else printf("%s: all checks passed\n", mode);
     return n_fail ? 1 : 0;
