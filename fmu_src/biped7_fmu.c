@@ -127,7 +127,7 @@ typedef char b7_states_check[sizeof states / sizeof states[0] == 2 * B7_NX ? 1 :
 static const fmu_tables tables = {
     vars, (int)(sizeof vars / sizeof vars[0]),
     states, (int)(sizeof states / sizeof states[0]),
-    B7_NCORNERS,
+    B7_NIND,
     enums, (int)(sizeof enums / sizeof enums[0]),
     items, (int)(sizeof items / sizeof items[0]),
     units, (int)(sizeof units / sizeof units[0]),
@@ -245,24 +245,8 @@ static fmi2Status contact_warnings(fmu_instance *inst, const b7_sim *s, const b7
     } else if (track && !fd->redundant) {
         d->redundant_reported = 0;
     }
-    if (track && d->o.contact_auto) {
-        int f;
-        for (f = 0; f < 2; f++) {
-            const double *F = fd->F + 3 * f;
-            const int slip = s->ct.kind[f] != B7_NONE && fabs(F[0]) > d->m.p.mu * F[1];
-            if (slip && !d->friction_reported[f]) {
-                fmu_log(inst, fmi2Warning, "logStatusWarning",
-                        "t = %s: the %s foot (%s) needs |Fx| = %.6g N > mu Fz = %.6g N: it would slide; the model has no "
-                        "sliding, the foot keeps sticking (contact_ok_%s = false until friction suffices again)",
-                        shortest_num(s->t).s, f ? "right" : "left", kind_name(s->ct.kind[f]), fabs(F[0]),
-                        d->m.p.mu * F[1], f ? "R" : "L");
-                d->friction_reported[f] = 1;
-                status = fmi2Warning;
-            } else if (!slip) {
-                d->friction_reported[f] = 0;
-            }
-        }
-    }
+    /* contact_auto: the feet slide where friction does not suffice (Coulomb friction, biped7_contact.c):
+     * nothing to warn about; contact_ok_L/R stay a check (false while a foot slides: |Fx| = mu Fz) */
     d->solver_steps = s->n_steps > 2147483647L ? 2147483647 : (int)s->n_steps;
     d->solver_rejected = s->n_rejected > 2147483647L ? 2147483647 : (int)s->n_rejected;
     return status;
@@ -350,7 +334,7 @@ fmi2Status fmu_model_update_outputs(fmu_instance *inst)
  * there are no state events and a free corner may be anywhere) */
 static void set_thresholds(fmu_model_data *d)
 {
-    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, &d->sim.ct, 1, d->ev_thr);
+    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, d->sim.Xd, &d->sim.ct, 1, d->ev_thr);
     else memset(d->ev_thr, 0, sizeof d->ev_thr);
 }
 
@@ -523,6 +507,16 @@ static fmi2Status log_events(fmu_instance *inst, const b7_event_log *log)
                     kind_name(e->after[f]), kind_name(e->before[0]), kind_name(e->after[0]), kind_name(e->before[1]),
                     kind_name(e->after[1]), e->Ekin_before, e->Ekin_after);
         }
+        for (c = 0; c < 2; c++) {
+            /* a foot that starts or stops sliding (Coulomb friction) without changing its corners */
+            if (e->slip_before[c] == e->slip_after[c] || e->before[c] != e->after[c]) continue;
+            fmu_log(inst, fmi2OK, "logEvents",
+                    "event: t = %s s, foot = %s, corner = sole, what = %s, impulse = 0 N.s, mode %s -> %s "
+                    "(left %s -> %s, right %s -> %s; slip %d -> %d), kinetic energy %.9g J -> %.9g J",
+                    shortest_num(e->t).s, foot[c], e->slip_after[c] ? "slip" : "stick", kind_name(e->before[c]),
+                    kind_name(e->after[c]), kind_name(e->before[0]), kind_name(e->after[0]), kind_name(e->before[1]),
+                    kind_name(e->after[1]), e->slip_before[c], e->slip_after[c], e->Ekin_before, e->Ekin_after);
+        }
         if (e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) ill = 1;
         if ((e->policy == B7_POLICY_FORCES_NONE || e->policy == B7_POLICY_IMPACT_NONE) && !inst->data.policy_reported) {
             const int pc = e->policy_corner >= 0 ? e->policy_corner : 0;
@@ -617,19 +611,19 @@ fmi2Status fmu_model_get_derivatives(fmu_instance *inst, double dx[])
 }
 
 /* the indicators of the current state, thresholds subtracted (contact_auto false: all 1) */
-static fmi2Status indicators(fmu_instance *inst, const b7_sim *s, double z[B7_NCORNERS])
+static fmi2Status indicators(fmu_instance *inst, const b7_sim *s, double z[B7_NIND])
 {
     fmu_model_data *d = &inst->data;
     char reason[B7_REASON_LEN];
     int c;
     if (!d->o.contact_auto) {
-        for (c = 0; c < B7_NCORNERS; c++) z[c] = 1;
+        for (c = 0; c < B7_NIND; c++) z[c] = 1;
         return fmi2OK;
     }
-    if (b7_event_indicators(&d->m, s->X, s->Xd, s->Gamma, &s->ct, z, reason, sizeof reason) != B7_OK)
+    if (b7_event_indicators_all(&d->m, s->X, s->Xd, s->Gamma, &s->ct, z, reason, sizeof reason) != B7_OK)
         return fail(inst, "fmi2GetEventIndicators at t = %s in mode (left %s, right %s): %s", shortest_num(s->t).s,
                     kind_name(s->ct.kind[0]), kind_name(s->ct.kind[1]), reason);
-    for (c = 0; c < B7_NCORNERS; c++) z[c] -= d->ev_thr[c];
+    for (c = 0; c < B7_NIND; c++) z[c] -= d->ev_thr[c];
     return fmi2OK;
 }
 
@@ -639,13 +633,13 @@ fmi2Status fmu_model_get_event_indicators(fmu_instance *inst, double z[])
     if (inst->state == FMU_ST_INITIALIZATION) {
         /* those of the state fmi2ExitInitializationMode will start from */
         char why[2 * B7_REASON_LEN];
-        double thr[B7_NCORNERS];
+        double thr[B7_NIND];
         b7_sim s;
         fmi2Status st;
         if (!d->o.contact_auto) return indicators(inst, &d->sim, z);
         if (start_sim(inst, &s, why, sizeof why) != fmi2OK) return fail(inst, "fmi2GetEventIndicators: %s", why);
         memcpy(thr, d->ev_thr, sizeof thr);
-        b7_event_thresholds(&d->m, s.X, &s.ct, 1, d->ev_thr);
+        b7_event_thresholds(&d->m, s.X, s.Xd, &s.ct, 1, d->ev_thr);
         st = indicators(inst, &s, z);
         memcpy(d->ev_thr, thr, sizeof thr);
         return st;
@@ -667,7 +661,7 @@ fmi2Status fmu_model_completed_integrator_step(fmu_instance *inst, int *enter_ev
     fmi2Status status;
     *enter_event_mode = 0;
     if (!need_initialized(inst, "fmi2CompletedIntegratorStep")) return fmi2Error;
-    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, &d->sim.ct, 0, d->ev_thr);
+    if (d->o.contact_auto) b7_event_thresholds(&d->m, d->sim.X, d->sim.Xd, &d->sim.ct, 0, d->ev_thr);
     /* the accepted state: its warnings (redundant contacts, friction) logged once per stretch, as CS does */
     status = outputs_at(inst, &d->sim, 1, why, sizeof why);
     if (status > fmi2Warning) return fail(inst, "fmi2CompletedIntegratorStep at t = %s: %s", shortest_num(d->sim.t).s, why);
@@ -680,7 +674,7 @@ fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info
     fmu_model_data *d = &inst->data;
     const b7_sim before = d->sim;
     char reason[B7_REASON_LEN], why[2 * B7_REASON_LEN];
-    double g[B7_NCORNERS];
+    double g[B7_NIND];
     b7_event_log *log;
     b7_event ev;
     fmi2Status status = fmi2OK, st_ev;
@@ -702,7 +696,8 @@ fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info
         return fail(inst, "fmi2NewDiscreteStates at t = %s: contact event in mode (left %s, right %s): %s; state kept",
                     shortest_num(before.t).s, kind_name(before.ct.kind[0]), kind_name(before.ct.kind[1]), reason);
     }
-    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1];
+    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1] ||
+              ev.slip_after[0] != ev.slip_before[0] || ev.slip_after[1] != ev.slip_before[1];
     if (changed) {
         d->sim.event_count++;
         d->sim.last_event_time = d->sim.t;
@@ -794,6 +789,13 @@ fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueR
             return fmi2Error;
         }
     }
+    if ((s->ct.slip[0] && s->ct.kind[0] != B7_NONE) || (s->ct.slip[1] && s->ct.kind[1] != B7_NONE)) {
+        /* the exact derivatives are those of the sticking modes (biped7_derivatives.c): not of a sliding one */
+        snprintf(why, n, "at t = %s the %s foot slides (Coulomb friction, slip_%s = %d): the directional derivatives "
+                 "of a sliding mode are not available", shortest_num(s->t).s, s->ct.slip[0] ? "left" : "right",
+                 s->ct.slip[0] ? "left" : "right", s->ct.slip[0] ? s->ct.slip[0] : s->ct.slip[1]);
+        return fmi2Error;
+    }
     memset(&dd, 0, sizeof dd);
     memcpy(dd.sim.X, dX, sizeof dX);
     memcpy(dd.sim.Xd, dXd, sizeof dXd);
@@ -845,7 +847,7 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
         snprintf(why, n, "event iteration count %d (must be in [0, %d])", d->me_iterations, B7_MAX_CLOSE_EVENTS);
         return 0;
     }
-    for (i = 0; i < B7_NCORNERS; i++)
+    for (i = 0; i < B7_NIND; i++)
         if (!(d->ev_thr[i] <= 0 && d->ev_thr[i] >= -2 * B7_TOUCH_TOL - d->o.ground_tol)) {
             snprintf(why, n, "event indicator threshold %d = %s (must be in [-(2e-9 + contact_tolerance), 0] m)", i,
                      shortest_num(d->ev_thr[i]).s);
@@ -870,6 +872,12 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
         if (!d->o.contact_auto && (int)d->sim.ct.kind[f] != d->contact[f]) {
             snprintf(why, n, "the integrator's %s contact %s differs from contact_%s = %s", f ? "right" : "left",
                      kind_name((int)d->sim.ct.kind[f]), f ? "right" : "left", kind_name(d->contact[f]));
+            return 0;
+        }
+        if (!(d->sim.ct.slip[f] >= -1 && d->sim.ct.slip[f] <= 1) ||
+            (d->sim.ct.slip[f] && (!d->o.contact_auto || d->sim.ct.kind[f] == B7_NONE))) {
+            snprintf(why, n, "slip state %d of the %s foot (must be -1, 0 or 1; 0 without contact_auto or contact)",
+                     d->sim.ct.slip[f], f ? "right" : "left");
             return 0;
         }
         if (!(fabs(d->sim.ct.anchor_x[f]) <= B7_MAX_COORD)) {
@@ -898,6 +906,7 @@ int fmu_model_state_restored(fmu_instance *inst, char *why, size_t n)
             int r, j;
             for (r = 0; r < rows; r++) {
                 double v = 0;
+                if (r == 0 && d->sim.ct.slip[f]) continue;   /* a sliding foot's x velocity is its slip */
                 for (j = 0; j < B7_NX; j++) v += A[B7_NX * r + j] * d->sim.Xd[j];
                 if (fabs(v) > vel) vel = fabs(v);
             }

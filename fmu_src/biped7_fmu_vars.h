@@ -117,7 +117,7 @@ B7_VAR(r1, 28, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r1, 0, NOMAX, MODEL, p.r1
 B7_VAR(r2, 29, REAL, PARAMETER, FIXED, EXACT, "m", D.p.r2, 0, NOMAX, MODEL, p.r2, "RK rolling radius of the thigh (ignored for CK)")
 B7_VAR(g, 30, REAL, PARAMETER, FIXED, EXACT, "m/s2", D.p.g, 0, NOMAX, MODEL, p.g, "gravity")
 B7_VAR(mu, 31, REAL, PARAMETER, FIXED, EXACT, "1", D.p.mu, 0, NOMAX, MODEL, p.mu,
-       "friction coefficient, used only by the contact validity outputs contact_ok_L, contact_ok_R")
+       "Coulomb friction coefficient: with contact_auto the feet slide when |Fx| would exceed mu Fz (friction -mu Fz against the slip); otherwise used only by the contact validity outputs contact_ok_L, contact_ok_R")
 
 B7_VAR(solver_tolerance, 40, REAL, PARAMETER, TUNABLE, EXACT, "1", D.o.tolerance, 1e-14, 1e-2, NUMERICS, o.tolerance,
        "local error tolerance of the DOPRI5 integrator (relative and absolute, on every coordinate and rate); fmi2SetupExperiment's tolerance, if defined, sets it too")
@@ -247,6 +247,14 @@ B7_VAR(event_count, 294, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART,
        "contact_auto: events since the start (touchdowns, lift-offs, roll-overs; the corners changing at one instant are one event)")
 B7_VAR(last_event_time, 295, REAL, OUTPUT, DISCRETE, CALCULATED, "s", NOSTART, NOMIN, NOMAX, STATE, sim.last_event_time,
        "contact_auto: time of the latest event (the start time before the first)")
+B7_VAR(slip_left, 300, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, -1, 1, STATE, out.slip[0],
+       "contact_auto, Coulomb friction: 0 the left foot's touching corners stick (or the foot is free), +1 / -1 they slide forward / backward")
+B7_VAR(slip_right, 301, INTEGER, OUTPUT, DISCRETE, CALCULATED, NOUNIT, NOSTART, -1, 1, STATE, out.slip[1],
+       "contact_auto: the right foot's slip state (as slip_left)")
+B7_VAR(vslip_left, 302, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m/s", NOSTART, NOMIN, NOMAX, STATE, out.vslip[0],
+       "contact_auto: horizontal velocity of the left foot's touching corners while they slide (0 while sticking or free)")
+B7_VAR(vslip_right, 303, REAL, OUTPUT, CONTINUOUS, CALCULATED, "m/s", NOSTART, NOMIN, NOMAX, STATE, out.vslip[1],
+       "contact_auto: the right foot's slip velocity (as vslip_left)")
 
 /* ---- points of the stick figure: what a drawing needs beyond the states, the sole corners and the
  * whole-body CoM (the harness draws from the FMU alone) --------------------------------------- */

@@ -45,7 +45,7 @@ typedef struct {
     int policy_reported;            /* the current stretch of ill-posed contact events was warned */
     /* Model Exchange */
     double baumgarte_alpha, baumgarte_beta;   /* gains of the constraint stabilisation (1/s, 1/s2) */
-    double ev_thr[B7_NCORNERS];     /* thresholds of the event indicators (b7_event_thresholds) */
+    double ev_thr[B7_NIND];         /* thresholds of the event indicators (b7_event_thresholds) */
     int me_values_changed;          /* a mode switch in event mode re-initialised the continuous states */
     int me_iterations;              /* fmi2NewDiscreteStates calls of the current event instant */
 } fmu_model_data;

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 import fmu_support as S
 
 NX = 18
-NZ = 4
+NZ = 6   # the four corners, then the two feet's friction indicators
 _P = ctypes.POINTER(ctypes.c_double)
 
 

@@ -150,7 +150,8 @@ def test_unilateral_impact_at_the_touchdown_state(knee):
 # ---- between events: energy and work, forces, constraints ----------------------------------------
 @pytest.mark.parametrize("knee", ["CK", "RK"])
 def test_energy_work_balance_forces_and_constraints_between_events(knee):
-    core = Core(knee)
+    # mu large: the sticking feet's energy balance (friction's work: test_friction.py)
+    core = Core(knee, {"mu": 100.0})
     X, Xd = core.default_state()
     G0 = core.inverse_dynamics(X, Xd, np.zeros(9), "flat", "flat")[0]
     G = G0 + np.array([1.0, 0.0, 20.0, -20.0, 0.0, 1.0])
@@ -239,11 +240,12 @@ def test_drop_heel_first_against_a_scipy_hybrid_reference(knee):
 # ---- ill-posed cases: the policy, and the guard -------------------------------------------------
 @pytest.mark.parametrize("knee,h", [("CK", 0.05), ("RK", 0.01)])
 def test_passive_heel_first_drop_policy_no_pull_no_penetration_no_energy_gain(knee, h):
-    """With passive joints the foot whips toe-down after the heel strike and the case soon becomes
-    ill-posed for sticking contact (no consistent mode, no set of non-negative sticking impulses):
-    the policy (frictionless impact of the landing corner, release of a corner that would pull)
-    runs on for 0.4 s with no pulling corner, no corner more than a few nm below the ground, and no
-    event that adds kinetic energy beyond the nm position corrections (1e-6 relative)."""
+    """With passive joints the foot whips toe-down after the heel strike: ill-posed for sticking contact
+    (no set of non-negative sticking impulses), and the toes rock against each other (each impact lifting
+    the other toe slowly). With Coulomb friction (the feet slide) and the Zeno rule (a corner an impact
+    would leave slower than B7_ZENO_VELOCITY is held) the drop settles in tens of events (the sticking
+    policy made 20 000 micro-impacts of the same 0.4 s), with no pulling corner, no corner more than a
+    few nm below the ground, and no event that adds kinetic energy (1e-6 relative)."""
     core = Core(knee)
     X, Xd = dropped(core, h, 0.05)
     sim = core.simulator(X, Xd, "none", "none", contact_auto=True)
@@ -255,16 +257,18 @@ def test_passive_heel_first_drop_policy_no_pull_no_penetration_no_energy_gain(kn
         assert heights(core, sim.X).min() >= -1e-8
     policies = [e["policy"] for e in sim.events]
     print(knee, h, len(sim.events), "events; policy codes used", sorted(set(policies)))
-    assert 4 in policies                      # B7_POLICY_IMPACT_NONE was needed
+    assert len(sim.events) < 100
+    assert 5 in policies                      # B7_POLICY_ZENO held a slowly leaving corner
+    assert any(e["what"] == "slip" for e in sim.events)
     for e in sim.events:
         assert e["impulse"] >= 0
         assert e["Ekin_after"] <= e["Ekin_before"] * (1 + 1e-6) + 1e-9
 
 
 def test_event_guard_names_the_limit_foot_corner_and_time():
-    """A chattering stretch (the CK robot lying on its feet after a passive drop: ~16 events per ms)
-    in one 0.1 s communication step exceeds B7_MAX_EVENTS_PER_CALL: the documented error, no hang."""
-    core = Core("CK")
+    """A chattering stretch (the CK robot lying on its nearly sticking feet, mu = 100, after a passive
+    drop) in one 0.1 s communication step exceeds B7_MAX_EVENTS_PER_CALL: the documented error, no hang."""
+    core = Core("CK", {"mu": 100.0})
     X, Xd = dropped(core, 0.05, 0.05)
     sim = core.simulator(X, Xd, "none", "none", contact_auto=True)
     with pytest.raises(CoreError) as err:

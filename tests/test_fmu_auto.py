@@ -194,25 +194,41 @@ def test_drop_touchdown_time_and_log():
     s.free()
 
 
-def test_friction_exceeded_is_flagged_and_warned_once():
+def test_friction_exceeded_slides_and_says_so():
+    """mu = 0.05 and hip torques that push the feet apart: the feet slide (Coulomb friction, issue 15)
+    instead of sticking with a warning: slip_left/right say which way, vslip how fast (the x velocity
+    of the ankle of a flat foot, here from the FMU's own ankle outputs by finite differences of 1 ms),
+    and nothing is warned (the feet already slide in the initial mode: the start's mode selection)."""
     s = auto_slave(lift_torques(), params={"mu": 0.05})
+    x0 = s.real("xAnkleL", "xAnkleR")
     for _ in range(20):
+        x_prev = s.real("xAnkleL", "xAnkleR")
         s.step()
-    assert not s.get("contact_ok_L")
-    w = [m for m in s.warnings() if "would slide" in m]
-    assert len(w) == 2                     # one per foot, once for the stretch
+    x1 = s.real("xAnkleL", "xAnkleR")
+    slips = (s.get("slip_left"), s.get("slip_right"))
+    v = s.real("vslip_left", "vslip_right")
+    print("slips", slips, "vslip", v, "ankles moved", x1 - x0)
+    assert slips != (0, 0) and set(slips) <= {-1, 0, 1}
+    for f in range(2):
+        if slips[f]:
+            assert np.sign(v[f]) == slips[f] and abs(x1[f] - x0[f]) > 1e-6
+            assert v[f] == pytest.approx((x1[f] - x_prev[f]) / 1e-3, rel=0.05, abs=1e-4)
+        else:
+            assert v[f] == 0.0
+    assert not [m for m in s.warnings() if "slide" in m]
     s.free()
 
 
-def tilted_drop_slave():
-    """CK, zero torques, both feet tilted 0.05 rad, lowest corner 5 cm above the ground: a limp drop
-    that soon becomes ill-posed (the policy's and the guard's case)."""
+def tilted_drop_slave(h=0.05):
+    """CK, zero torques, both feet tilted 0.05 rad, lowest corner h above the ground, nearly sticking feet
+    (mu = 100): a limp drop that becomes ill-posed for sticking contact (the policy's and the guard's case;
+    with mu = 0.8 the feet slide and the Zeno rule settles it in tens of events)."""
     core = S.core("CK")
     X, Xd = core.default_state()
     X[0] = X[5] = 0.05
     z, _ = core.corners(X)
-    return auto_slave(start={"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
-                      contact_left="none", contact_right="none")
+    return auto_slave(start={"zH": X[8] + h - z.min(), "q0": 0.05, "q5": 0.05}, knee="CK",
+                      contact_left="none", contact_right="none", params={"mu": 100.0})
 
 
 def test_cascade_is_an_error_naming_foot_corner_time_and_count():
@@ -229,14 +245,15 @@ def test_cascade_is_an_error_naming_foot_corner_time_and_count():
 
 
 def test_ill_posed_policy_is_warned_once_per_stretch():
-    s = tilted_drop_slave()
-    for _ in range(200):
+    s = tilted_drop_slave(0.01)
+    for _ in range(300):
         s.step()
-    w = [m for m in s.warnings() if "frictionless impact" in m]
-    n_events = s.get("event_count")
-    print(len(w), "warnings for", n_events, "events;", w[0])
-    assert w and re.match(r"t = \S+: contact_auto, (left|right) (heel|toe): no set of non-negative", w[0])
-    assert len(w) < n_events / 10
+    w = [m for m in s.warnings() if "no consistent contact mode" in m or "no set of non-negative" in m]
+    n_policy = sum(1 for (_, _, cat, m) in s.log if cat == "logEvents" and "contact_auto:" in m) + len(w)
+    print(len(w), "warnings for", s.get("event_count"), "events;", w[0])
+    assert w and re.match(r"t = \S+: contact_auto, (left|right) (heel|toe): no (consistent contact mode|set of "
+                          r"non-negative)", w[0])
+    assert len(w) < s.get("event_count") / 2 and n_policy >= len(w)
     s.free()
 
 

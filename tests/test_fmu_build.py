@@ -48,7 +48,7 @@ def test_capabilities(md):
     assert me.canGetAndSetFMUstate and me.canSerializeFMUstate and not me.needsExecutionTool
     assert me.needsCompletedIntegratorStep   # it clears the indicators' touchdown thresholds
     assert cs.providesDirectionalDerivative and me.providesDirectionalDerivative   # exact (issue 8)
-    assert md.numberOfEventIndicators == 4 and md.numberOfContinuousStates == 18
+    assert md.numberOfEventIndicators == 6 and md.numberOfContinuousStates == 18   # 4 corners, 2 feet (friction)
 
 
 def test_interface_names_present(md):

@@ -276,7 +276,8 @@ def test_own_driver_finds_the_free_fall_touchdown(h0):
     the ground falls freely and touches down with all four corners at sqrt(2 h0 / g)."""
     me = M.ME()
     me.start(dict(zH=ZH0 + h0), contact_left="none", contact_right="none", contact_auto=True)
-    np.testing.assert_allclose(me.indicators(), h0, atol=1e-12)      # the four corner heights
+    np.testing.assert_allclose(me.indicators()[:4], h0, atol=1e-12)  # the four corner heights
+    np.testing.assert_array_equal(me.indicators()[4:], 1.0)          # free feet: no friction event
     M.integrate(me, np.sqrt(2 * h0 / G) + 0.01)
     t_td, changed = me.events[0]
     print(f"touchdown at {t_td:.12f} s, analytic {np.sqrt(2 * h0 / G):.12f} s")

@@ -114,7 +114,7 @@ def test_event_iteration_settles_and_reinitialises_the_states():
     x[17] = -9.81 * t
     me.set_x(t, x)
     z = me.indicators()
-    assert np.all(z < 0)
+    assert np.all(z[:4] < 0) and np.all(z[4:] == 1.0)   # the corners below the ground; free feet: no friction event
     me.fmu.enterEventMode()
     n, changed = me.event_iteration(max_iter=M.NX)
     assert n <= 8 and changed

@@ -38,10 +38,12 @@ def walked(gait):
 def test_closed_loop_first_step_and_its_impact(gait, walked):
     r = walked
     td = r.touchdowns
-    # the first touchdown: the right foot, at the designed time, landing flat (both corners)
+    # the first touchdown: the right foot, at the designed time, landing flat (both corners within 1 us:
+    # with Coulomb friction the toe, 0.2 um lower, lands 0.55 us first with a frictional impact and the heel
+    # follows; issue 15)
     assert td[0][1] == "right"
     assert abs(td[0][0] - gait.period) < 1e-3
-    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-9]
+    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-6]
     assert set(ev["corner"][ev["foot"] == "right"]) == {"heel", "toe"}
     assert np.all(ev["impulse"][(ev["foot"] == "right")] >= 0)
     # over the whole first step the feedback keeps the motion on the design

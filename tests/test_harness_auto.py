@@ -48,15 +48,18 @@ def test_a_schedule_with_contact_auto_is_refused():
 
 
 def test_the_events_of_a_failed_run_are_kept():
-    """A passive heel-first drop chatters (the policy of the ill-posed cases) faster than
-    B7_MAX_EVENTS_PER_CALL allows in one 20 ms step: SimulationError, with the rows and the events
-    of the steps before."""
-    start = dropped_start(0.01, 0.05, "CK")
+    """A passive heel-first drop on nearly sticking feet (mu = 100) chatters (the policy of the ill-posed
+    cases) faster than B7_MAX_EVENTS_PER_CALL allows in one 20 ms step: SimulationError, with the rows and
+    the events of the steps before."""
+    start = dropped_start(0.05, 0.05, "CK")
     with pytest.raises(biped7.SimulationError) as err:
         biped7.simulate(1.0, knee="CK", contact_left="none", contact_right="none", start=start,
-                        contact_auto=True, step=0.02)
+                        contact_auto=True, step=0.02, params={"mu": 100.0})
     assert "B7_MAX_EVENTS_PER_CALL" in err.value.reason
     res = err.value.result
     assert isinstance(res, biped7.SimulationResult) and len(res) >= 2
-    assert len(res.events) > 0 and res.events["time"][0] == pytest.approx(math.sqrt(2 * 0.01 / 9.81), abs=1e-9)
+    # the first touchdown: not before the free fall of the lowest corner (5 cm), and before that of the
+    # highest (the passive feet turn while falling, the sole spans 1 cm of height)
+    assert len(res.events) > 0 and res.events["what"][0] == "touchdown"
+    assert math.sqrt(2 * 0.05 / 9.81) <= res.events["time"][0] <= math.sqrt(2 * 0.06 / 9.81)
     assert np.all(res.events["time"] <= res["time"][-1] + 0.02)

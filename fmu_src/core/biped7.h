@@ -145,7 +145,10 @@ b7_status b7_impact(const b7_model *m, const double X[B7_NX], const double Xd_mi
 
 /* Where an active contact is held: anchor_x is the x of the ankle (flat) or of the contact point
  * (heel, toe); the targets are z = hp and foot angle 0 (flat) or z = 0 (heel, toe). */
-typedef struct { b7_contact kind[2]; double anchor_x[2]; } b7_contacts;
+/* slip (contact_auto, Coulomb friction, biped7_contact.c): 0 the foot's touching corners stick (all the
+ * kind's rows), +1 / -1 they slide forward / backward: the x row is dropped (anchor_x then follows the
+ * foot) and the friction force Fx = -slip mu Fz acts at the sole. contact_auto off: always 0. */
+typedef struct { b7_contact kind[2]; double anchor_x[2]; int slip[2]; } b7_contacts;
 /* Largest violation of the active contacts (m, rad). */
 double b7_constraint_error(const b7_model *m, const double X[B7_NX], const b7_contacts *ct);
 /* Moves X (D-metric least change, Gauss-Newton) onto the contacts, to |error| <= tol. */
@@ -216,6 +219,8 @@ typedef struct {
     int cop_defined[2];
     int contact_ok[2];
     double constraint_error;
+    int slip[2];            /* the feet's slip state (b7_contacts.slip) */
+    double vslip[2];        /* horizontal velocity of a foot's touching corners, m/s (0 while sticking or free) */
 } b7_outputs;
 
 /* Starts at (X, Xd) with the given contacts: positions projected onto the ground (least change in
@@ -265,6 +270,32 @@ b7_status b7_event_indicators(const b7_model *m, const double X[B7_NX], const do
                               const double Gamma[B7_NU], const b7_contacts *ct, double z[B7_NCORNERS],
                               char *reason, size_t reason_len);
 
+/* ---- Coulomb friction (contact_auto) ---------------------------------------------------------- */
+/* Indicators of the feet's friction events, index 2 (one per foot, after the four corners): a sticking
+ * foot in contact mu Fz - |Fx| (N; slip onset when it turns negative), a sliding one slip * vslip
+ * (m/s; stick when it reaches 0), a free foot 1. */
+#define B7_NFRICTION 2
+#define B7_SLIP_TOL 1e-9    /* m/s: a foot that starts to slide this slowly sticks once it goes this much backwards */
+#define B7_NIND (B7_NCORNERS + B7_NFRICTION)
+/* Horizontal velocity of the touching corners of each foot in its contact kind (the ankle's for flat,
+ * where heel and toe share it; 0 for a free foot). */
+void b7_slip_velocity(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const b7_contacts *ct,
+                      double v[2]);
+void b7_friction_indicators(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const b7_contacts *ct,
+                            const double F[B7_MAXROWS], double g[B7_NFRICTION]);
+/* The constrained forward dynamics of the contacts ct with their slip states: b7_forward_dynamics when
+ * no foot slides (bit for bit); else the sliding feet's x rows dropped and their friction -slip mu Fz
+ * applied at the sole (a non-symmetric KKT system, linear in the multipliers). F in the layout of
+ * b7_fd_result (a sliding foot's Fx is its friction force, My includes its moment). */
+b7_status b7_forward_dynamics_ct(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                 const double Gamma[B7_NU], const b7_contacts *ct, b7_fd_result *out,
+                                 char *reason, size_t reason_len);
+/* Onto the contacts ct: positions (a sliding foot's anchor moved to where it is, so only its normal
+ * rows pull), then velocities: the plastic impact map b7_impact when no foot slides, else the D-metric
+ * projection onto the kept rows (the slip velocity stays). ct->anchor_x of sliding feet updated. */
+b7_status b7_project_ct(const b7_model *m, double X[B7_NX], double Xd[B7_NX], b7_contacts *ct, double tol,
+                        char *reason, size_t reason_len);
+
 /* What happened at one event instant, corner by corner. */
 typedef enum { B7_EV_NONE = 0, B7_EV_TOUCHDOWN = 1, B7_EV_LIFTOFF = 2 } b7_event_kind;
 typedef struct {
@@ -277,13 +308,18 @@ typedef struct {
     int policy;                         /* 0 well posed; else B7_POLICY_* (an ill-posed case resolved) */
     int policy_corner;                  /* the corner (2 foot + c) the policy concerned */
     double Ekin_before, Ekin_after;
+    int slip_before[2], slip_after[2];  /* the feet's slip states (b7_contacts.slip) before and after */
 } b7_event;
 enum {
     B7_POLICY_FORCES_SEVERAL = 1,   /* several consistent modes: the deterministic choice was made */
     B7_POLICY_FORCES_NONE = 2,      /* no consistent mode: the pull-free mode nearest consistency */
     B7_POLICY_IMPACT_SEVERAL = 3,   /* several consistent impact sets: the largest */
-    B7_POLICY_IMPACT_NONE = 4       /* no consistent impact set: sequential pull-free impacts */
+    B7_POLICY_IMPACT_NONE = 4,      /* no consistent impact set: sequential pull-free impacts */
+    B7_POLICY_ZENO = 5              /* the Zeno rule: corners the impact would leave slowly are held (B7_ZENO_VELOCITY) */
 };
+/* The Zeno rule's parameter (biped7_contact.c, zeno_hold): a touching corner that an impact leaves
+ * with an upward velocity below this is held in the impact (m/s). */
+#define B7_ZENO_VELOCITY 1e-3
 const char *b7_policy_text(int policy);
 
 /* At an event (or at the start): the unilateral plastic impact on the touching corners (if any
@@ -314,16 +350,22 @@ b7_status b7_forward_dynamics_stabilized(const b7_model *m, const double X[B7_NX
 /* The thresholds the event indicators are measured from (indicator = b7_event_indicators - thr),
  * the integrator's rule of b7_sim_step_events: a free corner that rests within B7_TOUCH_TOL of
  * the ground (just released) touches down when it goes B7_TOUCH_TOL below where it is (and below
- * 0): thr = min(z, 0) - B7_TOUCH_TOL; 0 for every other corner. at_event 1: set them (after an
- * event, at the start); 0: after an integrator step, only clear those of corners that have risen
- * above B7_TOUCH_TOL (the indicator keeps its sign). */
-void b7_event_thresholds(const b7_model *m, const double X[B7_NX], const b7_contacts *ct, int at_event,
-                         double thr[B7_NCORNERS]);
+ * 0): thr = min(z, 0) - B7_TOUCH_TOL; 0 for every other corner; likewise a sliding foot whose slip
+ * velocity is within B7_SLIP_TOL of 0 (Xd given; NULL: friction thresholds 0). at_event 1: set them
+ * (after an event, at the start); 0: after an integrator step, only clear those that have risen clear
+ * (the indicator keeps its sign). thr has B7_NIND entries (corners, then the feet's friction). */
+void b7_event_thresholds(const b7_model *m, const double X[B7_NX], const double *Xd, const b7_contacts *ct, int at_event,
+                         double thr[B7_NIND]);
 /* The indicators g (thresholds subtracted) that trigger an event at this instant, as a mask for
  * b7_contact_resolve: g <= B7_TOUCH_TOL of a free corner, g <= the mode selection's force
  * tolerance (1e-10 M g) of an active one (an importer's root finder may stop a hair before the
- * crossing). */
-int b7_event_trigger(const b7_model *m, const b7_contacts *ct, const double g[B7_NCORNERS]);
+ * crossing); friction (bits 4, 5): a sticking foot's mu Fz - |Fx| <= that force tolerance, a sliding
+ * foot's slip * vslip <= B7_SLIP_TOL / 2. */
+int b7_event_trigger(const b7_model *m, const b7_contacts *ct, const double g[B7_NIND]);
+/* All B7_NIND indicators (the corners', then the feet's friction indicators) at (X, Xd, Gamma) in ct. */
+b7_status b7_event_indicators_all(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                  const double Gamma[B7_NU], const b7_contacts *ct, double g[B7_NIND],
+                                  char *reason, size_t reason_len);
 
 /* The events of one b7_sim_step_events call (in time order; n_lost counts those beyond cap). */
 typedef struct {

@@ -33,6 +33,10 @@ b7_status b7_check_input(b7_contact left, b7_contact right, const double X[B7_NX
 b7_status b7_forward_dynamics_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
                                       const double Gamma[B7_NU], b7_contact left, b7_contact right,
                                       b7_fd_result *out, char *reason, size_t n);
+/* b7_forward_dynamics_ct without the input checks (the integrator's stages, as b7_forward_dynamics_trusted) */
+b7_status b7_forward_dynamics_ct_trusted(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                         const double Gamma[B7_NU], const b7_contacts *ct, b7_fd_result *out,
+                                         char *reason, size_t n);
 int b7_contact_rows_trig(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double *Xd,
                          int foot, b7_contact kind, double *A, double *adot, double *c);
 

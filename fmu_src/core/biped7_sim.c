@@ -95,7 +95,18 @@ b7_status b7_sim_init(const b7_model *m, b7_sim *s, const b7_sim_options *o, dou
     st = b7_project_position(m, w.X, &w.ct, POS_TOL, reason, n);
     if (st != B7_OK) return st;
     for (i = 0; i < B7_NX; i++) if (fabs(w.X[i] - X[i]) > corr) corr = fabs(w.X[i] - X[i]);
-    st = b7_impact(m, w.X, Xd, left, right, w.Xd, impulse, reason, n);
+    if (o->contact_auto) {
+        /* Coulomb friction: a foot in contact that starts moving sideways slides (its slip velocity is
+         * kept; only the normal rows project), one at rest sticks until the mode selection says otherwise */
+        double v[2];
+        memcpy(w.Xd, Xd, sizeof w.Xd);
+        b7_slip_velocity(m, w.X, w.Xd, &w.ct, v);
+        for (f = 0; f < 2; f++) w.ct.slip[f] = w.ct.kind[f] != B7_NONE && fabs(v[f]) > 1e-9 ? (v[f] > 0 ? 1 : -1) : 0;
+        if (w.ct.slip[0] || w.ct.slip[1]) st = b7_project_ct(m, w.X, w.Xd, &w.ct, POS_TOL, reason, n);
+        else st = b7_impact(m, w.X, Xd, left, right, w.Xd, impulse, reason, n);
+    } else {
+        st = b7_impact(m, w.X, Xd, left, right, w.Xd, impulse, reason, n);
+    }
     if (st != B7_OK) return st;
     w.last_event_time = t0;
     if (o->contact_auto) {
@@ -168,10 +179,10 @@ static b7_status deriv(const b7_model *m, const b7_sim *s, const double *y, doub
 {
     b7_fd_result fd;
     b7_fd_result *r = fd_out ? fd_out : &fd;
-    b7_status st = b7_forward_dynamics_trusted(m, y, y + B7_NX, s->Gamma, s->ct.kind[0], s->ct.kind[1], r, reason, n);
+    b7_status st = b7_forward_dynamics_ct_trusted(m, y, y + B7_NX, s->Gamma, &s->ct, r, reason, n);
     if (st != B7_OK) {
         /* the checked call names a non-finite state, if that is the cause */
-        const b7_status st2 = b7_forward_dynamics(m, y, y + B7_NX, s->Gamma, s->ct.kind[0], s->ct.kind[1], r, reason, n);
+        const b7_status st2 = b7_forward_dynamics_ct(m, y, y + B7_NX, s->Gamma, &s->ct, r, reason, n);
         return st2 != B7_OK ? st2 : st;
     }
     memcpy(dy, y + B7_NX, B7_NX * sizeof dy[0]);
@@ -200,9 +211,15 @@ static int same_bits(const double *a, const double *b, int n)
     return diff == 0;
 }
 
+/* the cache's mode key: the kind, and the slip state (+4 sliding forward, +8 backward; 0 sticking) */
+static int fd_key(const b7_contacts *ct, int f)
+{
+    return (int)ct->kind[f] + (ct->slip[f] > 0 ? 4 : ct->slip[f] < 0 ? 8 : 0);
+}
+
 static int fd_cached(const b7_sim *s)
 {
-    return s->fd_valid == 1 && s->fd_kind[0] == (int)s->ct.kind[0] && s->fd_kind[1] == (int)s->ct.kind[1] &&
+    return s->fd_valid == 1 && s->fd_kind[0] == fd_key(&s->ct, 0) && s->fd_kind[1] == fd_key(&s->ct, 1) &&
            same_bits(s->fd_X, s->X, B7_NX) && same_bits(s->fd_Xd, s->Xd, B7_NX) && same_bits(s->fd_Gamma, s->Gamma, B7_NU);
 }
 
@@ -218,8 +235,8 @@ static void fd_store(b7_sim *s, const b7_fd_result *fd)
     memcpy(s->fd_X, s->X, sizeof s->X);
     memcpy(s->fd_Xd, s->Xd, sizeof s->Xd);
     memcpy(s->fd_Gamma, s->Gamma, sizeof s->Gamma);
-    s->fd_kind[0] = (int)s->ct.kind[0];
-    s->fd_kind[1] = (int)s->ct.kind[1];
+    s->fd_kind[0] = fd_key(&s->ct, 0);
+    s->fd_kind[1] = fd_key(&s->ct, 1);
     s->fd_valid = 1;
 }
 
@@ -259,7 +276,7 @@ b7_status b7_sim_forward_dynamics(const b7_model *m, b7_sim *s, b7_fd_result *ou
         if (out) *out = s->fd;
         return B7_OK;
     }
-    st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &fd, reason, n);
+    st = b7_forward_dynamics_ct(m, s->X, s->Xd, s->Gamma, &s->ct, &fd, reason, n);
     s->n_eval++;
     if (st != B7_OK) return st;
     fd_store(s, &fd);
@@ -338,18 +355,19 @@ static void dense(const double *y, const dp_work *K, double h, double theta, dou
     }
 }
 
-/* min over the indicators of mask at the dense state of theta */
+/* min over the indicators of mask at the dense state of theta (all B7_NIND: corners, feet's friction) */
+
 static b7_status ind_at(const b7_model *m, const b7_sim *w, const double *y, const dp_work *K, double h, double theta,
-                        int mask, const double thr[B7_NCORNERS], double *val, double g[B7_NCORNERS], char *reason, size_t n)
+                        int mask, const double thr[B7_NIND], double *val, double g[B7_NIND], char *reason, size_t n)
 {
     double yt[NY];
     int c;
     b7_status st;
     dense(y, K, h, theta, yt);
-    st = b7_event_indicators(m, yt, yt + B7_NX, w->Gamma, &w->ct, g, reason, n);
+    st = b7_event_indicators_all(m, yt, yt + B7_NX, w->Gamma, &w->ct, g, reason, n);
     if (st != B7_OK) return st;
     *val = INFINITY;
-    for (c = 0; c < B7_NCORNERS; c++) {
+    for (c = 0; c < B7_NIND; c++) {
         g[c] -= thr[c];
         if ((mask & (1 << c)) && g[c] < *val) *val = g[c];
     }
@@ -372,7 +390,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
     const double t_end = s->t + hcom, tol = o->tolerance;
     const double hmin = 16 * DBL_EPSILON * fmax(1.0, fabs(s->t) + fabs(hcom));
     const int autoc = o->contact_auto != 0;
-    double y[NY], h, hprop, g0[B7_NCORNERS];
+    double y[NY], h, hprop, g0[B7_NIND];
     long guard = 0;
     int i, n_events = 0, n_close = 0;
     /* what K.k1 holds for the next attempt: 0 nothing (evaluate it), 1 the derivative at y (after a
@@ -412,8 +430,14 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
     /* the indicators at the start: those the last call ended with (a changed torque that turns a
      * force negative at once is then located at the start by the root finder), else computed */
     if (autoc) {
-        if (w.ind_valid) memcpy(g0, w.ind, sizeof g0);
-        else if ((st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+        /* (the dynamics at the start evaluated into the cache: they are also the first stage below) */
+        double g6[B7_NIND];
+        if ((st = b7_sim_forward_dynamics(m, &w, NULL, reason, n)) != B7_OK) goto fail;
+        b7_event_indicators_F(m, w.X, &w.ct, w.fd.F, g6);
+        b7_friction_indicators(m, w.X, w.Xd, &w.ct, w.fd.F, g6 + B7_NCORNERS);
+        if (w.ind_valid) memcpy(g0, w.ind, B7_NCORNERS * sizeof g0[0]);
+        else memcpy(g0, g6, B7_NCORNERS * sizeof g0[0]);
+        memcpy(g0 + B7_NCORNERS, g6 + B7_NCORNERS, B7_NFRICTION * sizeof g0[0]);
     }
     /* the first stage from the cache: the last stage of the previous call when nothing changed since */
     if (fd_cached(&w)) {
@@ -453,32 +477,39 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         }
         if (err <= 1 || tiny) {
             if (autoc) {
-                double g1[B7_NCORNERS], thr[B7_NCORNERS];
+                double g1[B7_NIND], thr[B7_NIND];
                 int c, cross = 0;
                 b7_event_indicators_F(m, K.y5, &w.ct, K.fd7.F, g1);
+                b7_friction_indicators(m, K.y5, K.y5 + B7_NX, &w.ct, K.fd7.F, g1 + B7_NCORNERS);
                 /* A free corner that starts at the ground (just released or sliding, |z| <= B7_TOUCH_TOL)
                  * touches down when it goes B7_TOUCH_TOL below where it started (and below 0):
                  * round-off of a release makes no event, and such events are at least a fall of
                  * B7_TOUCH_TOL apart. */
-                for (c = 0; c < B7_NCORNERS; c++) {
-                    thr[c] = (!corner_active(w.ct.kind[c / 2], c % 2) && g0[c] <= B7_TOUCH_TOL)
-                             ? fmin(g0[c], 0.0) - B7_TOUCH_TOL : 0;
+                /* Likewise a foot that starts to slide (slip velocity within B7_SLIP_TOL of 0) sticks when
+                 * its slip velocity goes B7_SLIP_TOL against the slip (and past 0). */
+                for (c = 0; c < B7_NIND; c++) {
+                    if (c < B7_NCORNERS)
+                        thr[c] = (!corner_active(w.ct.kind[c / 2], c % 2) && g0[c] <= B7_TOUCH_TOL)
+                                 ? fmin(g0[c], 0.0) - B7_TOUCH_TOL : 0;
+                    else
+                        thr[c] = (w.ct.kind[c - B7_NCORNERS] != B7_NONE && w.ct.slip[c - B7_NCORNERS] && g0[c] <= B7_SLIP_TOL)
+                                 ? fmin(g0[c], 0.0) - B7_SLIP_TOL : 0;
                     g0[c] -= thr[c];
                     g1[c] -= thr[c];
                     if (g1[c] < 0) cross |= 1 << c;
                 }
                 if (cross) {
                     /* locate the first crossing on the dense output: Illinois on min_c g_c(theta) */
-                    double ta = 0, tb = 1, fa = INFINITY, fb, gb[B7_NCORNERS], yb[NY], tev;
+                    double ta = 0, tb = 1, fa = INFINITY, fb, gb[B7_NIND], yb[NY], tev;
                     int it, side = 0, trig = -1, started = 0, trig_was_active, changed;
                     b7_event ev;
-                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g0[c] < fa) fa = g0[c];
+                    for (c = 0; c < B7_NIND; c++) if ((cross & (1 << c)) && g0[c] < fa) fa = g0[c];
                     fb = INFINITY;
-                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && g1[c] < fb) fb = g1[c];
+                    for (c = 0; c < B7_NIND; c++) if ((cross & (1 << c)) && g1[c] < fb) fb = g1[c];
                     memcpy(gb, g1, sizeof gb);
                     if (!(fa > 0)) { tb = 0; started = 1; }   /* already at or past zero at the start */
                     for (it = 0; !started && it < 200 && (tb - ta) * h > o->event_tol; it++) {
-                        double tm, fm, gm[B7_NCORNERS];
+                        double tm, fm, gm[B7_NIND];
                         tm = (ta * fb - tb * fa) / (fb - fa);
                         if (!(tm > ta && tm < tb)) tm = 0.5 * (ta + tb);
                         if ((st = ind_at(m, &w, y, &K, h, tm, cross, thr, &fm, gm, reason, n)) != B7_OK) goto fail;
@@ -500,7 +531,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                             side = 0;
                         }
                     }
-                    for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && (trig < 0 || gb[c] < gb[trig])) trig = c;
+                    for (c = 0; c < B7_NIND; c++) if ((cross & (1 << c)) && (trig < 0 || gb[c] < gb[trig])) trig = c;
                     if (tb <= 0) memcpy(yb, y, sizeof yb);
                     else if (tb >= 1) memcpy(yb, K.y5, sizeof yb);
                     else dense(y, &K, h, tb, yb);
@@ -508,24 +539,23 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                     if (tev > t_end) tev = t_end;
                     memcpy(w.X, yb, sizeof w.X);
                     memcpy(w.Xd, yb + B7_NX, sizeof w.Xd);
-                    if (w.ct.kind[0] != B7_NONE || w.ct.kind[1] != B7_NONE) {
-                        st = b7_project_position(m, w.X, &w.ct, POS_TOL, reason, n);
-                        if (st == B7_OK) st = b7_impact(m, w.X, w.Xd, w.ct.kind[0], w.ct.kind[1], w.Xd, NULL, reason, n);
-                        if (st != B7_OK) goto fail;
-                    }
+                    st = b7_project_ct(m, w.X, w.Xd, &w.ct, POS_TOL, reason, n);
+                    if (st != B7_OK) goto fail;
                     w.t = tev;
-                    trig_was_active = corner_active(w.ct.kind[trig / 2], trig % 2);
+                    trig_was_active = trig < B7_NCORNERS ? corner_active(w.ct.kind[trig / 2], trig % 2) : 0;
                     {
                         /* the indicators that crossed at tb (the trigger of this event) */
                         int trigger = 0;
-                        for (c = 0; c < B7_NCORNERS; c++) if ((cross & (1 << c)) && gb[c] < 0) trigger |= 1 << c;
+                        for (c = 0; c < B7_NIND; c++) if ((cross & (1 << c)) && gb[c] < 0) trigger |= 1 << c;
                         st = b7_contact_resolve(m, tev, w.X, w.Xd, w.Gamma, &w.ct, trigger, &ev, reason, n);
                     }
                     if (st != B7_OK) goto fail;
                     n_events++;
                     n_close = (tev - last_t <= 10 * o->event_tol) ? n_close + 1 : 1;
                     last_t = tev;
-                    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1];
+                    changed = ev.impact || ev.after[0] != ev.before[0] || ev.after[1] != ev.before[1] ||
+                              ev.slip_after[0] != ev.slip_before[0] || ev.slip_after[1] != ev.slip_before[1];
+                    w.fd_valid = 0;
                     if (changed) {
                         w.event_count++;
                         w.last_event_time = tev;
@@ -541,8 +571,10 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                                   "mode now left %s, right %s; %s); limit %s = %d: %s",
                                   shortest_num(tev).s, many ? n_events : n_close,
                                   many ? "in one communication step" : "each within 10 event_tolerance of the previous",
-                                  side_name[trig / 2], corner_name[trig % 2],
-                                  trig_was_active ? "lifted off (normal force 0)" : "touched down",
+                                  side_name[trig < B7_NCORNERS ? trig / 2 : trig - B7_NCORNERS],
+                                  trig < B7_NCORNERS ? corner_name[trig % 2] : "sole",
+                                  trig >= B7_NCORNERS ? "started or stopped sliding"
+                                  : trig_was_active ? "lifted off (normal force 0)" : "touched down",
                                   b7_contact_name(w.ct.kind[0]), b7_contact_name(w.ct.kind[1]), b7_policy_text(ev.policy),
                                   many ? "B7_MAX_EVENTS_PER_CALL" : "B7_MAX_CLOSE_EVENTS",
                                   many ? B7_MAX_EVENTS_PER_CALL : B7_MAX_CLOSE_EVENTS,
@@ -551,19 +583,18 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
                     }
                     memcpy(y, w.X, sizeof w.X);
                     memcpy(y + B7_NX, w.Xd, sizeof w.Xd);
-                    if ((st = b7_event_indicators(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
+                    if ((st = b7_event_indicators_all(m, w.X, w.Xd, w.Gamma, &w.ct, g0, reason, n)) != B7_OK) goto fail;
                     w.n_steps++;
                     continue;
                 }
-                for (c = 0; c < B7_NCORNERS; c++) g0[c] = g1[c] + thr[c];
+                for (c = 0; c < B7_NIND; c++) g0[c] = g1[c] + thr[c];
             }
             {
                 double Xn[B7_NX], Xdn[B7_NX];
                 memcpy(Xn, K.y5, sizeof Xn);
                 memcpy(Xdn, K.y5 + B7_NX, sizeof Xdn);
                 if (w.ct.kind[0] != B7_NONE || w.ct.kind[1] != B7_NONE) {
-                    st = b7_project_position(m, Xn, &w.ct, POS_TOL, reason, n);
-                    if (st == B7_OK) st = b7_impact(m, Xn, Xdn, w.ct.kind[0], w.ct.kind[1], Xdn, NULL, reason, n);
+                    st = b7_project_ct(m, Xn, Xdn, &w.ct, POS_TOL, reason, n);
                     if (st != B7_OK) {
                         /* the accepted step left the contacts too far to project: retry it smaller */
                         if (tiny || h <= 4 * hmin) goto fail;
@@ -594,7 +625,7 @@ b7_status b7_sim_step_events(const b7_model *m, b7_sim *s, const b7_sim_options 
         }
     }
     if (autoc) {
-        memcpy(w.ind, g0, sizeof w.ind);
+        memcpy(w.ind, g0, sizeof w.ind);   /* the corners' (the friction indicators are recomputed at a call's start) */
         w.ind_valid = 1;
     }
     /* The dynamics at the end state: the last stage when no projection or event moved it, else
@@ -618,8 +649,13 @@ b7_status b7_sim_outputs(const b7_model *m, const b7_sim *s, b7_outputs *out, ch
     int f;
     if (fd_cached(s)) out->fd = s->fd;
     else {
-        const b7_status st = b7_forward_dynamics(m, s->X, s->Xd, s->Gamma, s->ct.kind[0], s->ct.kind[1], &out->fd, reason, n);
+        const b7_status st = b7_forward_dynamics_ct(m, s->X, s->Xd, s->Gamma, &s->ct, &out->fd, reason, n);
         if (st != B7_OK) return st;
+    }
+    b7_slip_velocity(m, s->X, s->Xd, &s->ct, out->vslip);
+    for (f = 0; f < 2; f++) {
+        out->slip[f] = s->ct.kind[f] == B7_NONE ? 0 : s->ct.slip[f];
+        if (!out->slip[f]) out->vslip[f] = 0;
     }
     b7_kinematics_eval(m, s->X, s->Xd, &out->kin);
     for (f = 0; f < 2; f++) {

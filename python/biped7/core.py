@@ -71,7 +71,7 @@ class _ID(C.Structure):
 
 
 class _Contacts(C.Structure):
-    _fields_ = [("kind", C.c_int * 2), ("anchor_x", _d(2))]
+    _fields_ = [("kind", C.c_int * 2), ("anchor_x", _d(2)), ("slip", C.c_int * 2)]
 
 
 class _SimOptions(C.Structure):
@@ -90,13 +90,15 @@ class _Sim(C.Structure):
 
 class _Outputs(C.Structure):
     _fields_ = [("fd", _FD), ("kin", _Kinematics), ("xCoP", _d(2)), ("cop_defined", C.c_int * 2),
-                ("contact_ok", C.c_int * 2), ("constraint_error", C.c_double)]
+                ("contact_ok", C.c_int * 2), ("constraint_error", C.c_double), ("slip", C.c_int * 2),
+                ("vslip", _d(2))]
 
 
 class _Event(C.Structure):
     _fields_ = [("t", C.c_double), ("before", C.c_int * 2), ("after", C.c_int * 2), ("what", C.c_int * 4),
                 ("impulse_n", _d(4)), ("impulse", _d(MAXROWS)), ("impact", C.c_int), ("policy", C.c_int),
-                ("policy_corner", C.c_int), ("Ekin_before", C.c_double), ("Ekin_after", C.c_double)]
+                ("policy_corner", C.c_int), ("Ekin_before", C.c_double), ("Ekin_after", C.c_double),
+                ("slip_before", C.c_int * 2), ("slip_after", C.c_int * 2)]
 
 
 class _EventLog(C.Structure):
@@ -554,6 +556,11 @@ class Simulator:
         return tuple(CONTACT_NAMES[k] for k in self._s.ct.kind)
 
     @property
+    def slips(self):
+        """The feet's slip states (0 sticking or free, +1 / -1 sliding forward / backward)."""
+        return tuple(int(self._s.ct.slip[f]) if self._s.ct.kind[f] else 0 for f in range(2))
+
+    @property
     def event_count(self):
         return self._s.event_count
 
@@ -608,6 +615,15 @@ class Simulator:
                                             "after": tuple(CONTACT_NAMES[k] for k in e.after),
                                             "policy": e.policy, "Ekin_before": e.Ekin_before,
                                             "Ekin_after": e.Ekin_after, "impulses": np.array(e.impulse)})
+                for f, foot in enumerate(("left", "right")):
+                    if e.slip_before[f] != e.slip_after[f] and e.before[f] == e.after[f]:
+                        self.events.append({"time": e.t, "foot": foot, "corner": "sole",
+                                            "what": "slip" if e.slip_after[f] else "stick", "impulse": 0.0,
+                                            "before": tuple(CONTACT_NAMES[k] for k in e.before),
+                                            "after": tuple(CONTACT_NAMES[k] for k in e.after),
+                                            "policy": e.policy, "Ekin_before": e.Ekin_before,
+                                            "Ekin_after": e.Ekin_after, "impulses": np.array(e.impulse),
+                                            "slip": int(e.slip_after[f])})
 
     def outputs(self):
         o = _Outputs()
@@ -615,4 +631,5 @@ class Simulator:
         return {"Xdd": np.array(o.fd.Xdd), "F": np.array(o.fd.F), "redundant": bool(o.fd.redundant),
                 "xCoP": np.array(o.xCoP), "contact_ok": tuple(bool(v) for v in o.contact_ok),
                 "constraint_error": o.constraint_error, "Ekin": o.kin.Ekin, "Epot": o.kin.Epot,
-                "th": np.array(o.kin.th), "dth": np.array(o.kin.dth)}
+                "th": np.array(o.kin.th), "dth": np.array(o.kin.dth), "slip": tuple(o.slip),
+                "vslip": np.array(o.vslip)}

@@ -223,7 +223,7 @@ static void me_scenario(void)
             for (left = 0; left <= 3; left++)
                 for (right = 0; right <= 3; right++) {
                     inst_t A;
-                    double x[18], dx[18], z[4], z0[4], nan18[18];
+                    double x[18], dx[18], z[B7_NIND], z0[B7_NIND], nan18[18];
                     fmi2EventInfo ev;
                     fmi2Boolean enter = 0, term = 0;
                     fmi2FMUstate st = NULL, st2 = NULL;
@@ -247,7 +247,7 @@ static void me_scenario(void)
                         if (!ev.newDiscreteStatesNeeded) break;
                     }
                     CHECK(fmi2EnterContinuousTimeMode(A.c) == fmi2OK, "%s: continuous-time mode", what);
-                    CHECK(fmi2GetEventIndicators(A.c, z0, 4) == fmi2OK, "%s: indicators", what);
+                    CHECK(fmi2GetEventIndicators(A.c, z0, B7_NIND) == fmi2OK, "%s: indicators", what);
                     for (k = 0; k < 200 && ok; k++) {
                         const double t = 1e-4 * k;
                         for (i = 0; i < 6; i++) set_r(&A, GAMMA[i], 2.0 * sin(7.0 * t + i) * (i % 2 ? 1 : -1));
@@ -255,10 +255,10 @@ static void me_scenario(void)
                         if (!ok) break;   /* a singular mode: reported, not a crash */
                         for (i = 0; i < 18; i++) x[i] += 1e-4 * dx[i];
                         ok = fmi2SetTime(A.c, t + 1e-4) == fmi2OK && fmi2SetContinuousStates(A.c, x, 18) == fmi2OK &&
-                             fmi2GetEventIndicators(A.c, z, 4) <= fmi2Warning &&
+                             fmi2GetEventIndicators(A.c, z, B7_NIND) <= fmi2Warning &&
                              fmi2CompletedIntegratorStep(A.c, fmi2True, &enter, &term) <= fmi2Warning;
                         if (!ok) break;
-                        for (i = 0; i < 4; i++)
+                        for (i = 0; i < B7_NIND; i++)
                             if ((z[i] > 0) != (z0[i] > 0)) enter = 1;
                         if (enter) {
                             n_events++;
@@ -268,7 +268,7 @@ static void me_scenario(void)
                                 if (!ev.newDiscreteStatesNeeded) break;
                             }
                             ok = ok && fmi2EnterContinuousTimeMode(A.c) == fmi2OK;
-                            ok = ok && fmi2GetEventIndicators(A.c, z, 4) <= fmi2Warning;
+                            ok = ok && fmi2GetEventIndicators(A.c, z, B7_NIND) <= fmi2Warning;
                         }
                         memcpy(z0, z, sizeof z0);
                     }

@@ -1,0 +1,112 @@
+"""Issue 15 items 3 and 4: Coulomb friction with stick/slip events, and the Zeno rule (contact_auto).
+
+Checked against independent expectations: a robot held rigid by stiff joint feedback sliding on both
+flat feet decelerates at mu g (Newton: the friction is mu times the weight); with mu large the results
+equal those of the sticking-only model (tests/data/sticking_reference.json, computed before friction
+existed); the energy never grows beyond the actuators' work (friction only dissipates); the 5 cm drop
+settles in tens of events and gives the same events and final state with 1 ms and 10 ms steps."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fmu_support as S
+from biped7.core import Core
+
+TH = [f"th{i}" for i in range(1, 7)]
+DTH = [f"dth{i}" for i in range(1, 7)]
+REF = json.loads((Path(__file__).parent / "data" / "sticking_reference.json").read_text())
+
+
+def held_slide(mu, knee, v0=1.0, T=0.08, h=1e-3, Kp=3000.0, Kd=60.0):
+    """Default double support moving forward at v0 (every body), contact_auto, joints held at the start
+    pose by PD on th (1 ms sample and hold). Returns times, dxCoM, slips, the energy/work records."""
+    s = S.Slave(logging=True)
+    s.start({"dxH": v0}, params={"contact_auto": True, "mu": mu, "knee": knee})
+    th0 = s.real(*TH)
+    ts, vs, slips, rows = [], [], [], []
+    for _ in range(int(round(T / h))):
+        th, dth = s.real(*TH), s.real(*DTH)
+        G = -Kp * (th - th0) - Kd * dth
+        s.set(**{f"Gamma{i + 1}": float(g) for i, g in enumerate(G)})
+        E0, c0 = s.get("Ekin") + s.get("Epot"), s.get("event_count")
+        ts.append(s.t)
+        vs.append(s.get("dxCoM"))
+        slips.append((s.get("slip_left"), s.get("slip_right")))
+        s.step(h)
+        rows.append((E0, s.get("Ekin") + s.get("Epot"), float(np.dot(G, s.real(*TH) - th)), c0, s.get("event_count")))
+    s.free()
+    return np.array(ts), np.array(vs), slips, rows
+
+
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_a_rigid_robot_sliding_on_both_feet_decelerates_at_mu_g(knee):
+    mu = 0.1
+    ts, vs, slips, rows = held_slide(mu, knee)
+    assert all(sl == (1, 1) for sl in slips[1:]), slips[:5]          # both feet slide forward throughout
+    a = np.polyfit(ts, vs, 1)[0]
+    print(knee, "deceleration", -a, "mu g", mu * 9.81)
+    assert -a == pytest.approx(mu * 9.81, rel=0.01)
+    # friction never does positive work: the energy changes by at most the actuators' work (within the
+    # integrator's 1e-10 tolerance and the sample-and-hold torques' exact work Gamma . dth)
+    for E0, E1, W, c0, c1 in rows:
+        assert E1 - E0 <= W + 1e-7 * max(1.0, abs(E0)), (E0, E1, W)
+    # and it does dissipate: mu M g v per second
+    loss = sum(W - (E1 - E0) for E0, E1, W, _, _ in rows)
+    assert loss > 0.5 * mu * 9.81 * S.core(knee).total_mass * np.mean(vs) * ts[-1]
+
+
+@pytest.mark.parametrize("run", REF["runs"], ids=lambda r: f"{r['knee']}-tilt{r['tilt']}")
+def test_with_mu_large_the_results_are_the_sticking_ones(run):
+    """mu = 100: the flat 5 cm drops of the sticking-only model (impact, double support), bit for bit in
+    the events and to 1e-12 in the state."""
+    core = Core(run["knee"], {"mu": 100.0})
+    X, Xd = core.default_state()
+    X[0] = X[5] = run["tilt"]
+    z, _ = core.corners(X)
+    X[8] += 0.05 - z.min()
+    sim = core.simulator(X, Xd, "none", "none", contact_auto=True)
+    for _ in range(int(round(run["T"] / run["h"]))):
+        sim.step(run["h"])
+    assert sim.event_count == run["event_count"] and list(sim.modes) == run["modes"]
+    assert [e["time"] for e in sim.events] == run["event_times"]
+    np.testing.assert_allclose(np.r_[sim.X, sim.Xd], np.r_[run["X"], run["Xd"]], rtol=0, atol=1e-12)
+
+
+def drop_5cm(h, knee="RK", T=1.0):
+    """The issue's drop: default pose, both feet free, lowest corner 5 cm up, zero torque, T s of CS
+    steps h through the FMU. Returns the final state, the events table (harness parser) and the count."""
+    import biped7
+    from biped7.simulation import events_from_log
+    core = S.core(knee)
+    X, _ = core.default_state()
+    z, _ = core.corners(X)
+    s = S.Slave(logging=True)
+    s.start({"zH": X[8] + 0.05 - z.min()}, params={"contact_auto": True, "knee": knee},
+            contact_left="none", contact_right="none")
+    for _ in range(int(round(T / h))):
+        s.step(h)
+    ev = events_from_log([(st, cat, msg) for (_, st, cat, msg) in s.log])
+    out = s.state(), ev, s.get("event_count"), (s.get("slip_left"), s.get("slip_right"))
+    s.free()
+    assert biped7 is not None
+    return out
+
+
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_the_5cm_drop_settles_in_tens_of_events_the_same_with_1_and_10_ms_steps(knee):
+    """The drop that made ~450 events (thousands in drop_and_stand.py) and depended on the step size
+    after a burst of micro-impacts: now a landing, the feet sliding apart, roll-overs and sticking again,
+    the same events (1e-6 s) and final state (1e-6) over the whole second with 1 ms and 10 ms steps."""
+    y1, ev1, n1, sl1 = drop_5cm(1e-3, knee)
+    y10, ev10, n10, sl10 = drop_5cm(1e-2, knee)
+    print(knee, n1, "events;", [(round(float(t), 6), str(f), str(c), str(w)) for t, f, c, w in
+                                zip(ev1["time"], ev1["foot"], ev1["corner"], ev1["what"])])
+    assert n1 == n10 and n1 < 50
+    assert len(ev1) == len(ev10) and list(ev1["what"]) == list(ev10["what"]) and list(ev1["foot"]) == list(ev10["foot"])
+    np.testing.assert_allclose(ev1["time"], ev10["time"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(y1, y10, rtol=0, atol=1e-6)
+    assert "slip" in set(ev1["what"]) and "stick" in set(ev1["what"])   # the feet slid apart and stuck again
