@@ -690,7 +690,10 @@ fmi2Status fmu_model_new_discrete_states(fmu_instance *inst, fmi2EventInfo *info
                     "instant (limit B7_MAX_CLOSE_EVENTS = %d), mode now left %s, right %s: the sticking contact has no "
                     "admissible continuation here", shortest_num(d->sim.t).s, d->me_iterations, B7_MAX_CLOSE_EVENTS,
                     kind_name(d->sim.ct.kind[0]), kind_name(d->sim.ct.kind[1]));
-    if (b7_contact_resolve(&d->m, d->sim.t, d->sim.X, d->sim.Xd, d->sim.Gamma, &d->sim.ct, trigger, &ev, reason,
+    /* as the CS integrator at a located event: the state onto the current mode first (the importer's
+     * solver leaves the Baumgarte drift), so that the event sees the slip velocities and forces CS sees */
+    if (b7_project_ct(&d->m, d->sim.X, d->sim.Xd, &d->sim.ct, 1e-13, reason, sizeof reason) != B7_OK ||
+        b7_contact_resolve(&d->m, d->sim.t, d->sim.X, d->sim.Xd, d->sim.Gamma, &d->sim.ct, trigger, &ev, reason,
                            sizeof reason) != B7_OK) {
         d->sim = before;
         return fail(inst, "fmi2NewDiscreteStates at t = %s: contact event in mode (left %s, right %s): %s; state kept",

@@ -110,3 +110,42 @@ def test_the_5cm_drop_settles_in_tens_of_events_the_same_with_1_and_10_ms_steps(
     np.testing.assert_allclose(ev1["time"], ev10["time"], rtol=0, atol=1e-6)
     np.testing.assert_allclose(y1, y10, rtol=0, atol=1e-6)
     assert "slip" in set(ev1["what"]) and "stick" in set(ev1["what"])   # the feet slid apart and stuck again
+
+
+def me_drop_5cm(rtol, knee="RK", T=1.0):
+    """The 5 cm drop in Model Exchange under fmpy's CVode (rtol): the final state and the logged events."""
+    from fmpy import simulate_fmu
+    from biped7.simulation import events_from_log
+    core = S.core(knee)
+    X, _ = core.default_state()
+    z, _ = core.corners(X)
+    log = []
+
+    def logger(*args):
+        msg = args[-1].decode() if isinstance(args[-1], bytes) else str(args[-1])
+        cat = args[-2].decode() if isinstance(args[-2], bytes) else str(args[-2])
+        log.append((args[-3] if len(args) >= 3 else 0, cat, msg))
+
+    r = simulate_fmu(str(S.fmu_path()), fmi_type="ModelExchange", solver="CVode", relative_tolerance=rtol,
+                     start_values={"contact_auto": True, "contact_left": 0, "contact_right": 0,
+                                   "zH": X[8] + 0.05 - z.min(), "knee": 2 if knee == "RK" else 1},
+                     stop_time=T, output_interval=1e-3, output=S.X_NAMES + S.XD_NAMES, logger=logger,
+                     debug_logging=True)
+    y = np.array([r[n][-1] for n in S.X_NAMES + S.XD_NAMES])
+    return y, events_from_log(log)
+
+
+def test_model_exchange_gives_the_events_and_final_state_of_co_simulation():
+    """The issue's drop under fmpy's CVode at rtol 1e-10: the whole second (it used to stop at 0.4952 s with
+    an event iteration that did not settle), the event instants of CS (1e-6 s) and its final state (1e-6).
+    (At rtol 1e-8 it runs the whole second too, with the same instants; its final state is within 1e-4.)"""
+    y_cs, ev_cs, _, _ = drop_5cm(1e-3)
+    y_me, ev_me = me_drop_5cm(1e-10)
+    t_cs, t_me = np.unique(np.round(ev_cs["time"], 7)), np.unique(np.round(ev_me["time"], 7))
+    print("CS instants", t_cs, "\nME instants", t_me, "\nfinal |ME - CS|", np.abs(y_me - y_cs).max())
+    assert len(t_me) == len(t_cs)
+    np.testing.assert_allclose(t_me, t_cs, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(y_me, y_cs, rtol=0, atol=1e-6)
+    y8, ev8 = me_drop_5cm(1e-8)
+    assert len(np.unique(np.round(ev8["time"], 7))) == len(t_cs)
+    np.testing.assert_allclose(y8, y_cs, rtol=0, atol=1e-4)
