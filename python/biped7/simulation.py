@@ -97,8 +97,9 @@ _EVENT_RE = re.compile(r"event: t = (?P<time>\S+) s, foot = (?P<foot>\w+), corne
 
 def events_from_log(log):
     """The contact events of an FMU log (list of (status, category, message)) as a numpy structured
-    array of :data:`EVENT_DTYPE`: time (s), foot ('left'/'right'), corner ('heel'/'toe'), what
-    ('touchdown', 'lift-off', 'roll-over'), impulse (the corner's normal impulse, N.s; 0 when the
+    array of :data:`EVENT_DTYPE`: time (s), foot ('left'/'right'), corner ('heel'/'toe'; 'sole' for a
+    friction event), what ('touchdown', 'lift-off', 'roll-over'; 'slip', 'stick': the foot starts or stops
+    sliding, Coulomb friction), impulse (the corner's normal impulse, N.s; 0 when the
     corner comes down at rest or leaves), mode_before/mode_after of that foot, and the kinetic energy
     (J) of the whole robot just before and after the event instant. One row per corner that changed
     (both corners of a foot landing flat together: two rows with the same time); the rows of one
