@@ -50,18 +50,9 @@ def redundant():
     return s, calls, 100, "forces are not unique"
 
 
-def would_slide():
-    """contact_auto, mu = 0.05, hip torques that push the feet sideways: the feet stick (no sliding in
-    this model) and contact_ok_L/R say so."""
-    s = S.Slave("status")
-    calls = watch(s)
-    s.start(params={"contact_auto": True, "mu": 0.05})
-    s.set(**dict(zip(S.GAMMA, lift_torques())))
-    return s, calls, 20, "would slide"
-
-
 def ill_posed():
-    """contact_auto, CK, a limp drop of tilted feet: the contact events become ill-posed and the
+    """contact_auto, CK, a limp drop of tilted feet with friction large enough to stick always (mu =
+    100: with the default mu the feet slide instead): the contact events become ill-posed and the
     documented policy resolves them."""
     core = S.core("CK")
     X, _ = core.default_state()
@@ -69,12 +60,12 @@ def ill_posed():
     z, _ = core.corners(X)
     s = S.Slave("status")
     calls = watch(s)
-    s.start({"zH": X[8] + 0.05 - z.min(), "q0": 0.05, "q5": 0.05}, params={"contact_auto": True}, knee="CK",
+    s.start({"zH": X[8] + 0.01 - z.min(), "q0": 0.05, "q5": 0.05}, params={"contact_auto": True, "mu": 100.0}, knee="CK",
             contact_left="none", contact_right="none")
-    return s, calls, 200, "no set of non-negative"
+    return s, calls, 300, "is ill-posed here"
 
 
-@pytest.mark.parametrize("case", [redundant, would_slide, ill_posed], ids=lambda f: f.__name__)
+@pytest.mark.parametrize("case", [redundant, ill_posed], ids=lambda f: f.__name__)
 def test_handled_conditions_return_ok_and_are_logged(case):
     s, calls, n, words = case()
     for _ in range(n):
@@ -87,6 +78,25 @@ def test_handled_conditions_return_ok_and_are_logged(case):
     # the first of a stretch is the notice; later events of the stretch go to logEvents
     assert seen and seen[0] == ("status", 1, "logStatusWarning"), seen
     assert set(seen) <= {("status", 1, "logStatusWarning"), ("status", 0, "logEvents")}, seen
+    s.free()
+
+
+def test_sliding_feet_are_events_not_warnings():
+    """contact_auto, mu = 0.05, hip torques that push the feet sideways: the feet slide (Coulomb
+    friction: here from the start, the start's mode selection already finds the sticking forces outside
+    the cone); every call returns fmi2OK and nothing of status fmi2Warning is logged (before friction,
+    a "would slide" warning)."""
+    s = S.Slave("status")
+    calls = watch(s)
+    s.start(params={"contact_auto": True, "mu": 0.05})
+    s.set(**dict(zip(S.GAMMA, lift_torques())))
+    slips = set()
+    for _ in range(20):
+        s.step()
+        slips.add((s.get("slip_left"), s.get("slip_right")))
+    assert calls and {st for _, st in calls} == {"OK"}, [c for c in calls if c[1] != "OK"][:5]
+    assert any(a != 0 or b != 0 for a, b in slips), slips
+    assert not [m for (i, st, cat, m) in s.log if st != 0], s.log
     s.free()
 
 
