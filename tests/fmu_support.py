@@ -1,11 +1,10 @@
 """Shared helpers of the FMU tests (tests/test_fmu_*.py): the FMU (built if older than its
 sources), one extracted copy per session, an FMU2Slave wrapper addressing variables by name and
-capturing the log, consistent start poses from the core binding, and INTERFACE.md's names."""
+capturing the log, consistent start poses from the core binding."""
 from __future__ import annotations
 
 import atexit
 import functools
-import re
 import shutil
 import subprocess
 import tempfile
@@ -191,60 +190,3 @@ def consistent_start(c, left, right, foot_angle=0.3):
     if left == "none" and right == "none":
         return X
     return c.project_position(X, left, right, tuple(anchors))
-
-
-# ---- INTERFACE.md -------------------------------------------------------------------------
-def interface_md() -> Path | None:
-    """../shared/INTERFACE.md beside the repository (where the checkout and CI lay it)."""
-    p = ROOT.parent / "shared" / "INTERFACE.md"
-    return p if p.is_file() else None
-
-
-def _expand(tokens):
-    out, i = [], 0
-    while i < len(tokens):
-        if tokens[i] == ".." and out and i + 1 < len(tokens):
-            a, b = out[-1], tokens[i + 1]
-            ma, mb = re.fullmatch(r"(\D+)(\d+)", a), re.fullmatch(r"(\D+)(\d+)", b)
-            assert ma and mb and ma.group(1) == mb.group(1), (a, b)
-            out.extend(f"{ma.group(1)}{k}" for k in range(int(ma.group(2)) + 1, int(mb.group(2)) + 1))
-            i += 2
-        else:
-            out.append(tokens[i])
-            i += 1
-    return out
-
-
-def _names_in(text):
-    """Backticked names of a piece of text; 'a .. b' (inside or between spans) is a range."""
-    tokens, last_end = [], None
-    for m in re.finditer(r"`([^`]+)`", text):
-        if last_end is not None and text[last_end:m.start()].strip() == "..":
-            tokens.append("..")
-        tokens.extend(m.group(1).split())
-        last_end = m.end()
-    return _expand(tokens)
-
-
-def interface_names() -> dict:
-    """{'parameters': [...], 'inputs': [...], 'states': [...], 'outputs': [...]} from INTERFACE.md."""
-    text = interface_md().read_text()
-    sections = re.split(r"^## ", text, flags=re.M)
-    out = {}
-    for sec in sections:
-        head = sec.split("\n", 1)[0].strip().lower()
-        body = sec.split("\n", 1)[1] if "\n" in sec else ""
-        key = next((k for k in ("parameters", "inputs", "states", "outputs") if head.startswith(k)), None)
-        if key is None:
-            continue
-        if key in ("parameters", "outputs"):
-            names = []
-            for line in body.splitlines():
-                if line.startswith("|"):
-                    cells = line.split("|")
-                    names += _names_in(cells[1])
-            out[key] = names
-        else:
-            para = body.strip().split("\n\n")[0]
-            out[key] = _names_in(para)
-    return out

@@ -1,4 +1,4 @@
-"""The core against the 20 reference records of shared/model/vectors.json (an independent symbolic
+"""The core against the 20 reference records of tests/data/vectors.json (an independent symbolic
 derivation, checked against Pinocchio): every matrix, the constrained accelerations and forces, the
 energies, the actuator angles and the points.
 
@@ -13,8 +13,8 @@ import pytest
 
 from biped7.core import Core
 
-VECTORS = Path("/work/shared/model/vectors.json")
-RECORDS = json.loads(VECTORS.read_text())["records"] if VECTORS.exists() else []
+VECTORS = Path(__file__).resolve().parent / "data" / "vectors.json"   # part of the repository (tests/data/README.md)
+RECORDS = json.loads(VECTORS.read_text())["records"]
 IDS = [f"{i}-{r['knee']}-{r['left_kind']}-{r['right_kind']}" for i, r in enumerate(RECORDS)]
 
 MAT_TOL = 1e-12

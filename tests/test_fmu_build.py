@@ -1,5 +1,6 @@
-"""The FMU as a file: validation, the variables against INTERFACE.md, the ModelStructure, the
+"""The FMU as a file: validation, the variables against the public interface (tests/data) and the README, the ModelStructure, the
 exported symbols, sources/ (compiles alone into an equivalent binary) and documentation/."""
+import json
 import re
 import shutil
 import subprocess
@@ -51,13 +52,33 @@ def test_capabilities(md):
     assert md.numberOfEventIndicators == 4 and md.numberOfContinuousStates == 18
 
 
+def readme_variable_table():
+    """name -> (causality, variability, type) of the README's table of every variable (between
+    VARIABLES-BEGIN and VARIABLES-END): the users' documentation of the interface."""
+    text = (S.ROOT / "README.md").read_text()
+    table = text.split("<!-- VARIABLES-BEGIN -->", 1)[1].split("<!-- VARIABLES-END -->", 1)[0]
+    rows = {}
+    for line in table.strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        rows[cells[0].strip("`")] = (cells[1], cells[2], cells[3].split(",")[0])
+    return rows
+
+
 def test_interface_names_present(md):
-    """Every name of INTERFACE.md, with its role, type and (for parameters) its default."""
-    assert S.interface_md() is not None, "shared/INTERFACE.md not found (expected at ../shared of the repository)"
-    names = S.interface_names()
+    """Every name of the public interface (tests/data/interface_names.json, the contract kept from
+    release to release) is in the FMU with its role, type and (for parameters) its default, and is
+    documented in README.md's variable table with the same role and type."""
+    names = json.loads((S.ROOT / "tests" / "data" / "interface_names.json").read_text())
     assert len(names["parameters"]) == 25 and len(names["inputs"]) == 6
     assert len(names["states"]) == 18 and len(names["outputs"]) == 44
+    doc = readme_variable_table()
     by_name = {v.name: v for v in md.modelVariables}
+    for role in ("parameters", "inputs", "states", "outputs"):
+        for n in names[role]:
+            assert n in by_name, f"{n} ({role}) is missing from the FMU"
+            assert n in doc, f"{n} ({role}) is not in README.md's variable table"
+            v = by_name[n]
+            assert doc[n] == (v.causality, v.variability, v.type), (n, doc[n])
     for n in names["parameters"]:
         assert n in by_name, n
         assert by_name[n].causality == "parameter", n
@@ -88,7 +109,7 @@ def test_interface_names_present(md):
 
 
 def test_parameter_defaults_and_units(md):
-    """Start values are INTERFACE.md's defaults (and the core's), units as documented."""
+    """Start values are the documented defaults (README.md, and the core's), units as documented."""
     by_name = {v.name: v for v in md.modelVariables}
     expected = dict(m0=(0.8, "kg"), I0=(0.004, "kg.m2"), sx=(0.04, "m"), sz=(0.04, "m"), hp=(0.06, "m"),
                     lp=(0.06, "m"), Lp=(0.20, "m"), m1=(3.0, "kg"), I1=(0.05, "kg.m2"), l1=(0.40, "m"),

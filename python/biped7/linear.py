@@ -11,11 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
-import scipy.linalg
 
 from . import _check
+from ._lazy import LazyModule
+
+control = LazyModule("control")   # python-control and scipy.linalg: imported at their first use
+scipy = LazyModule("scipy")       # (import biped7 stays light)
 from .fmu import (INPUT_NAMES, TH_NAMES, X_NAMES, XD_NAMES, XDD_NAMES, load, probe_instance)
 
 OUTPUT_NAMES = TH_NAMES + ("xCoM", "zCoM")
