@@ -7,8 +7,10 @@ vanish there and not beside it. Then: controllability (PBH test and the rank of 
 matrix), LQR in the 14 minimal coordinates, and 5 s of closed loop on the nonlinear FMU after a
 small push.
 
-Run: .venv/bin/python examples/toe_balance.py
+Out: toe_balance.png, toe_balance_snapshots.png, toe_balance.csv (time, q6, FxL, FzL, xToeL, xCoPL, xCoM, zCoM).
+Run: .venv/bin/python examples/toe_balance.py [--quick] [--out DIR]   (--quick: 1 s of closed loop instead of 5)
 """
+import argparse
 import time
 from pathlib import Path
 
@@ -27,7 +29,20 @@ PUSH = {"dq6": 0.05}   # rad/s: a stronger push (0.2) makes the LQR pull on the 
 T_END = 5.0
 
 
-def main():
+def save_csv(res, path, cols):
+    """Columns of a result as a CSV file with a header line."""
+    np.savetxt(path, np.column_stack([res[c] for c in cols]), delimiter=",", header=",".join(cols), comments="")
+    return path
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="1 s of closed loop instead of 5 (what the tests run)")
+    ap.add_argument("--out", type=Path, default=OUT, help="folder for the pictures and the CSV (default: out/)")
+    args = ap.parse_args(argv)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    t_end = 1.0 if args.quick else T_END
     t0 = time.time()
     start = poses.toe_stance(KNEE)
     gamma, residual = biped7.equilibrium_torques(start, **MODE)
@@ -50,15 +65,16 @@ def main():
           f"ill-conditioned to tell (singular values {sv[0]:.1e} .. {sv[-1]:.1e})")
     ctrl = biped7.lqr(start, **MODE)
     print(f"LQR closed-loop poles from {ctrl.poles.real.max():.2f} to {ctrl.poles.real.min():.1f} 1/s")
-    res = biped7.simulate(T_END, start={**start, **PUSH}, torques=ctrl, **MODE)
+    res = biped7.simulate(t_end, start={**start, **PUSH}, torques=ctrl, **MODE)
     err = max(abs(res[n][-1] - start[n]) for n in biped7.X_NAMES[:7])
-    print(f"closed loop {T_END:g} s after dq6 = {PUSH['dq6']} rad/s: largest angle error {err:.1e} rad, "
+    print(f"closed loop {t_end:g} s after dq6 = {PUSH['dq6']} rad/s: largest angle error {err:.1e} rad, "
           f"min zHeelL = {res['zHeelL'].min():.3f} m (heel stays up), min FzL = {res['FzL'].min():.0f} N, "
           f"friction ok throughout: {bool(np.all(res['contact_ok_L']))}")
     title = f"{KNEE} on the left toe, push dq6 = {PUSH['dq6']} rad/s, LQR"
-    files = [plotting.plot_run(res, OUT / "toe_balance.png", title=title, reference=start),
-             plotting.snapshot(res, OUT / "toe_balance_snapshots.png", knee=KNEE,
-                               times=[0, 0.2, 0.5, 1, 2, T_END], title=title)]
+    files = [plotting.plot_run(res, out / "toe_balance.png", title=title, reference=start, relative_to="toe"),
+             plotting.snapshot(res, out / "toe_balance_snapshots.png", knee=KNEE,
+                               times=[ti for ti in (0, 0.2, 0.5, 1, 2, T_END) if ti <= t_end], title=title),
+             save_csv(res, out / "toe_balance.csv", ("time", "q6", "FxL", "FzL", "xToeL", "xCoPL", "xCoM", "zCoM"))]
     print("pictures:", *(str(f) for f in files), sep="\n  ")
     print(f"done in {time.time() - t0:.1f} s")
 

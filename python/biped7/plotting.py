@@ -121,8 +121,10 @@ def draw_robot(ax, row, *, knee=None, params=None, alpha=1.0, ground=True):
 
 
 def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=None, dpi=80):
-    """Write a GIF of the stick figure over the result (PillowWriter). ``speed`` > 1 plays faster
-    than real time. Returns the path. (``knee``, ``params``: not needed, as in :func:`draw_robot`.)"""
+    """Write a GIF of the stick figure over the whole result (PillowWriter): the robot (left leg blue,
+    right red, the whole-body centre of mass as a black x), its start pose faint, the time top left.
+    ``speed`` > 1 plays faster than real time. Returns the path. (``knee``, ``params``: not needed,
+    as in :func:`draw_robot`.)"""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
     t = result["time"]
@@ -132,7 +134,10 @@ def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=No
     _robot_axes(ax, result, title)
     ghost = StickFigure(ax, result[0], alpha=0.2, show_com=False, lw=2)
     stick = StickFigure(ax, result[0])
-    label = ax.text(0.97, 0.03, "", transform=ax.transAxes, ha="right", va="bottom")
+    # the time top left and the key top right: above the robot, off the feet
+    label = ax.text(0.03, 0.97, "", transform=ax.transAxes, ha="left", va="top")
+    ax.text(0.97, 0.97, "\u00d7  centre of mass\nfaint: start pose", transform=ax.transAxes, ha="right", va="top",
+            fontsize=8, color="0.3")
 
     def update(i):
         label.set_text(f"t = {t[i]:.2f} s")
@@ -147,38 +152,53 @@ def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=No
     return path
 
 
-def plot_run(result, path, *, title="", foot="L", reference=None):
+def _legend(ax, ncol=1):
+    """The legend beside the axes (right of it), never over the data."""
+    ax.legend(ncol=ncol, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+
+def plot_run(result, path, *, title="", foot="L", reference=None, relative_to=None):
     """A 4-panel PNG: angles q0..q6 (deviation from ``reference``, a dict of the operating point, if
     given), torques Gamma1..Gamma6, the ground wrench of ``foot`` (Fx, Fz, My) and its centre of
-    pressure against the sole's limits (xHeel, xToe). Returns the path."""
+    pressure and the CoM. The last panel shows x against the sole's limits (xHeel, xToe), or, with
+    ``relative_to='toe'`` (or ``'heel'``), x - xToe of the CoP and the CoM in mm (the scale of a
+    balance on a point contact, where the sole would squash them into one line). Legends beside the
+    panels. Returns the path."""
     import matplotlib.pyplot as plt
     t = result["time"]
-    fig, axs = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    fig, axs = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     ax = axs[0]
     for n in X_NAMES[:7]:
         ref = reference.get(n, 0.0) if reference else 0.0
         ax.plot(t, result[n] - ref, label=n)
     ax.set_ylabel("q - q* (rad)" if reference else "q (rad)")
-    ax.legend(ncol=7, fontsize=8, loc="upper right")
+    _legend(ax)
     ax = axs[1]
     for i in range(1, 7):
         ax.plot(t, result[f"Gamma{i}"], label=f"Gamma{i}")
     ax.set_ylabel("torque (N.m)")
-    ax.legend(ncol=6, fontsize=8, loc="upper right")
+    _legend(ax)
     ax = axs[2]
     ax.plot(t, result["Fx" + foot], label="Fx" + foot + " (N)")
     ax.plot(t, result["Fz" + foot], label="Fz" + foot + " (N)")
     ax.plot(t, 10 * result["My" + foot], label="10 x My" + foot + " (N.m)")
     ax.set_ylabel("ground wrench")
-    ax.legend(ncol=3, fontsize=8, loc="upper right")
+    _legend(ax)
     ax = axs[3]
-    ax.plot(t, result["xCoP" + foot], label="xCoP" + foot)
-    ax.plot(t, result["xHeel" + foot], "k--", lw=1, label="xHeel" + foot)
-    ax.plot(t, result["xToe" + foot], "k:", lw=1, label="xToe" + foot)
-    ax.plot(t, result["xCoM"], color="0.6", lw=1, label="xCoM")
-    ax.set_ylabel("x (m)")
+    if relative_to is None:
+        ax.plot(t, result["xCoP" + foot], label="xCoP" + foot)
+        ax.plot(t, result["xHeel" + foot], "k--", lw=1, label="xHeel" + foot)
+        ax.plot(t, result["xToe" + foot], "k:", lw=1, label="xToe" + foot)
+        ax.plot(t, result["xCoM"], color="0.6", lw=1, label="xCoM")
+        ax.set_ylabel("x (m)")
+    else:
+        corner = {"toe": "xToe", "heel": "xHeel"}[relative_to] + foot
+        ax.plot(t, 1e3 * (result["xCoP" + foot] - result[corner]), label=f"xCoP{foot} - {corner}")
+        ax.plot(t, 1e3 * (result["xCoM"] - result[corner]), color="0.4", lw=1, label=f"xCoM - {corner}")
+        ax.axhline(0.0, color="k", ls=":", lw=1, label=f"{relative_to} ({corner})")
+        ax.set_ylabel(f"x relative to the {relative_to} (mm)")
     ax.set_xlabel("time (s)")
-    ax.legend(ncol=4, fontsize=8, loc="upper right")
+    _legend(ax)
     if title:
         axs[0].set_title(title)
     return _save(fig, path)
@@ -215,16 +235,16 @@ def plot_contacts(result, path, *, knee, params=None, title=""):
             mode = names[int(row["mode_left" if f == 0 else "mode_right"])]
             F = np.array([row["Fx" + s], row["Fz" + s], row["My" + s]])
             N[k, 2 * f:2 * f + 2] = core.corner_forces(X, f, mode, F)
-    fig, axs = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axs = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     labels = ("left heel", "left toe", "right heel", "right toe")
     for c, (lab, col) in enumerate(zip(labels, ("zHeelL", "zToeL", "zHeelR", "zToeR"))):
         axs[0].plot(t, 1e3 * result[col], label=lab)
         axs[1].plot(t, N[:, c], label=lab)
     axs[0].set_ylabel("corner height (mm)")
     axs[0].axhline(0, color="0.5", lw=0.8)
-    axs[0].legend(ncol=4, fontsize=8, loc="upper right")
+    _legend(axs[0])
     axs[1].set_ylabel("normal force (N)")
-    axs[1].legend(ncol=4, fontsize=8, loc="upper right")
+    _legend(axs[1])
     axs[2].step(t, result["mode_left"], where="post", label="mode_left")
     axs[2].step(t, result["mode_right"] + 0.05, where="post", label="mode_right (+0.05)")
     axs[2].set_yticks([0, 1, 2, 3], ["none", "flat", "heel", "toe"])
@@ -233,7 +253,7 @@ def plot_contacts(result, path, *, knee, params=None, title=""):
         axs[2].plot(ev["time"], np.full(len(ev), -0.3), "|", color="k", ms=6, label="events")
     axs[2].set_ylabel("contact mode")
     axs[2].set_xlabel("time (s)")
-    axs[2].legend(ncol=3, fontsize=8, loc="upper right")
+    _legend(axs[2])
     if title:
         axs[0].set_title(title)
     return _save(fig, path)
