@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # biped7 build entry point.
-#   ./build.sh demo    venv + install + FMU + the flagship examples (push recovery, walking; pictures in out/)
-#   ./build.sh test    venv + install + core library + FMU + the whole test suite
+#   ./build.sh demo    venv + core library + FMU + the flagship examples (push recovery, walking; pictures in out/)
+#   ./build.sh test    venv with the test extras + core library + FMU + the whole test suite
 #   ./build.sh core    build/libbiped7.so: the physics core as a shared library (ctypes)
-#   ./build.sh fmu     dist/Biped7.fmu
-#   ./build.sh venv    only the virtualenv (.venv) with the package and its test dependencies
+#   ./build.sh fmu     dist/Biped7.fmu and build/libbiped7.so: everything the harness (import biped7) runs on
+#   ./build.sh venv    only the virtualenv (.venv) with the package and its runtime dependencies
+#   ./build.sh venv-test   the same plus the test extras (Pinocchio, sympy, libcosimpy, ecospy: about 1 GB)
 set -euo pipefail
 cd "$(dirname "$0")"
 ROOT=$(pwd)
-VENV="$ROOT/.venv"
+VENV="${BIPED7_VENV:-$ROOT/.venv}"   # BIPED7_VENV: another virtualenv (the tests build a copy with theirs)
 PY="$VENV/bin/python"
 CC=${CC:-cc}
 CFLAGS=${CFLAGS:-"-std=c99 -O2 -Wall -Wextra -pedantic"}
@@ -22,8 +23,20 @@ venv() {
     # Install only when pyproject.toml changed since the last install (the stamp records it).
     local stamp="$VENV/.biped7-installed"
     if [ ! -f "$stamp" ] || [ python/pyproject.toml -nt "$stamp" ]; then
-        echo "== installing biped7 and its dependencies into $VENV"
+        echo "== installing biped7 and its runtime dependencies into $VENV (numpy, scipy, fmpy, python-control,"
+        echo "   matplotlib, tqdm, pillow; about a minute the first time)"
         "$PY" -m pip install -q --upgrade pip
+        "$PY" -m pip install -q --progress-bar on -e python
+        touch "$stamp"
+    fi
+}
+
+venv_test() {
+    venv
+    local stamp="$VENV/.biped7-test-installed"
+    if [ ! -f "$stamp" ] || [ python/pyproject.toml -nt "$stamp" ]; then
+        echo "== installing the test extras into $VENV (pytest, Pinocchio, sympy, libcosimpy, ecospy; a few minutes"
+        echo "   the first time)"
         "$PY" -m pip install -q -e "python[test]"
         touch "$stamp"
     fi
@@ -38,14 +51,14 @@ core() {
 
 fmu() {
     venv
+    core        # the harness needs both: the FMU for the physics, the core library for the gaits
     echo "== building dist/Biped7.fmu"
     "$PY" fmu_src/build_fmu.py --cc "$CC" --out dist/Biped7.fmu
 }
 
 test_all() {
-    venv
-    core
-    if [ -f fmu_src/build_fmu.py ]; then fmu; fi
+    venv_test
+    fmu
     echo "== running the tests"
     set +e
     "$PY" -m pytest -q tests "$@"
@@ -59,20 +72,25 @@ test_all() {
 }
 
 demo() {
+    echo "== biped7 demo: set-up (virtualenv with the runtime dependencies, about a minute the first time;"
+    echo "   core and FMU, about 20 s), push recovery (about 15 s), walking (about 30 s); pictures in out/"
+    local t0=$SECONDS
     venv
-    core
     fmu
-    echo "== running the flagship example"
+    echo "== 1/2 push recovery on one foot: LQR on the FMU, 3 s after a trunk push (examples/flagship_push_recovery.py)"
     "$PY" examples/flagship_push_recovery.py
-    echo "== running the walking flagship (minimum-torque gaits walked on the FMU, contact_auto)"
+    echo "== 2/2 walking: the shipped minimum-torque gaits (CK, RK, 0.4 m/s) walked 6 steps each on the FMU with"
+    echo "   contact_auto (examples/walk.py --quick; the full study, about 10 minutes: .venv/bin/python examples/walk.py)"
     "$PY" examples/walk.py --quick
+    echo "== demo done in $((SECONDS - t0)) s; pictures in out/"
 }
 
 case "${1:-}" in
     venv) venv ;;
+    venv-test) venv_test ;;
     core) core ;;
     fmu) fmu ;;
     test) shift; test_all "$@" ;;
     demo) demo ;;
-    *) echo "usage: ./build.sh demo|test|core|fmu|venv" >&2; exit 2 ;;
+    *) echo "usage: ./build.sh demo|test|core|fmu|venv|venv-test" >&2; exit 2 ;;
 esac

@@ -243,3 +243,27 @@ def test_documentation_lists_every_variable(md):
     for v in md.modelVariables:
         assert f"<td>{v.name}</td>" in doc, v.name
     assert "Conventions" in doc and "counter-clockwise" in doc and "DOPRI5" in doc
+
+
+def test_build_fmu_target_builds_what_the_harness_needs(tmp_path):
+    """`./build.sh fmu` (what the README tells a user to run) leaves the FMU and the core library the
+    gaits need, on a copy of the repository with neither built (issue 14: a user who ran it could
+    not optimise a gait)."""
+    import os
+    import sys
+    files = subprocess.run(["git", "ls-files"], cwd=S.ROOT, capture_output=True, text=True, check=True)
+    for f in files.stdout.split():
+        src = S.ROOT / f
+        if src.is_file():
+            (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, tmp_path / f)          # mtimes kept: the venv's install stamp stays valid
+    assert not (tmp_path / "build").exists() and not (tmp_path / "dist").exists()
+    env = dict(os.environ, BIPED7_VENV=sys.prefix)
+    r = subprocess.run(["./build.sh", "fmu"], cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (tmp_path / "dist" / "Biped7.fmu").stat().st_size > 0
+    lib = tmp_path / "build" / "libbiped7.so"
+    r = subprocess.run([sys.executable, "-c", "from biped7.core import Core, library_path; "
+                        "print(library_path()); Core('RK').default_state()"],
+                       env=dict(os.environ, BIPED7_CORE_LIB=str(lib)), capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == str(lib), r.stderr
