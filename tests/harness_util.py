@@ -9,7 +9,7 @@ import pytest
 needs_fmu = pytest.mark.usefixtures("built_fmu")
 
 
-TOTAL_MASS = 2 * 0.8 + 2 * 3.0 + 2 * 6.0 + 20.0     # kg, INTERFACE.md defaults
+TOTAL_MASS = 2 * 0.8 + 2 * 3.0 + 2 * 6.0 + 20.0     # kg, the default masses (README.md variable table)
 G = 9.81
 
 

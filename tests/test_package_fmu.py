@@ -1,5 +1,5 @@
 """The FMU as a shipped file: the mode it is written with, its units, and the kinematic outputs a
-drawing needs (checked against the geometry of shared/model/model_spec.md section 9, written out here
+drawing needs (checked against the geometry of the sole and legs as the conventions define it, written out here
 independently of the C core), so that the harness draws from the FMU alone."""
 import os
 import stat

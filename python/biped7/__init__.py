@@ -1,6 +1,6 @@
 """biped7: the 7-body planar biped (CK and RK knees) as an FMI 2.0 FMU (Co-Simulation and Model Exchange), driven from Python.
 
-Public API (INTERFACE.md):
+Public API (README.md, 'The harness'; python/README.md has every option):
 
 - :func:`simulate` -- run the nonlinear FMU (constant, tabulated or feedback torques, contact schedule, or
   ``contact_auto=True``: the FMU decides the contacts; the result's ``events`` attribute is the events table);

@@ -234,7 +234,7 @@ def _foot(foot):
 
 
 def default_params() -> dict:
-    """The default parameters of INTERFACE.md, as a dict name -> value (SI)."""
+    """The default parameters (README.md's variable table), as a dict name -> value (SI)."""
     lib = _load()
     p = _Params()
     lib.b7_params_default(C.byref(p))
@@ -248,7 +248,7 @@ class Core:
     ----------
     knee : 'CK' or 'RK'
     params : dict, optional
-        Parameter values by name (INTERFACE.md); the rest keep their defaults.
+        Parameter values by name (README.md's variable table); the rest keep their defaults.
     """
 
     def __init__(self, knee="RK", params=None):

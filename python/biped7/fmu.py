@@ -103,14 +103,14 @@ class FMUInfo:
         self.outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
         self.states = tuple(v.name for v in md.modelVariables
                             if v.causality == "output" and v.initial == "exact")
-        if not self.states:     # an FMU that does not mark its states: INTERFACE.md's list
+        if not self.states:     # an FMU that does not mark its states: the documented list
             self.states = tuple(n for n in STATE_NAMES if n in self.variables)
         self.parameters = tuple(v.name for v in md.modelVariables if v.causality == "parameter")
         self.inputs = tuple(v.name for v in md.modelVariables if v.causality == "input")
         missing = [n for n in STATE_NAMES + XDD_NAMES + INPUT_NAMES + MODE_PARAMS
                    if n not in self.variables]
         if missing:
-            raise ValueError(f"biped7: {path} lacks the variables {', '.join(missing)} of INTERFACE.md")
+            raise ValueError(f"biped7: {path} lacks the variables {', '.join(missing)} of the biped7 interface (README.md, 'Every variable')")
         self.enums = {}
         for name in MODE_PARAMS:
             v = self.variables[name]

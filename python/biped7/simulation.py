@@ -145,7 +145,7 @@ def simulate(stop_time, *, knee="RK", contact_left="flat", contact_right="flat",
         Start values of the states by name (q0..q6, xH, zH in rad/m; dq0..dq6, dxH, dzH in rad/s, m/s);
         the others keep the FMU's defaults. The FMU projects the start onto the active contacts.
     params : dict, optional
-        Parameter values by name (INTERFACE.md: m0, l1, ... in SI units; also the FMU's solver
+        Parameter values by name (README.md, 'Every variable': m0, l1, ... in SI units; also the FMU's solver
         parameters such as solver_tolerance).
     torques : None, array (6,), array (n, 7), array (steps, 6) or callable, optional
         The joint torques Gamma1..Gamma6 (N.m), held constant over each communication step:

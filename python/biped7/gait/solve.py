@@ -107,7 +107,7 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
     speed : float
         Mean walking speed d / T (m/s).
     params : dict, optional
-        Model parameters (INTERFACE.md names); the rest keep their defaults.
+        Model parameters (names of README.md's variable table); the rest keep their defaults.
     degree : int
         Degree M >= 4 of the Bezier polynomials of q1..q6 in s = t/T.
     limits : dict, optional
