@@ -62,7 +62,7 @@ def gaits_needed(out, speeds):
                 g = G.load(saved)
             if g is None or g.limits != G.DEFAULT_LIMITS:   # optimised with other limits: redo
                 print(f"optimising {label(knee, v)} (1-3 minutes) ...", flush=True)
-                g = G.optimize(knee, v)
+                g = G.optimize(knee, v, progress=True)
                 g.save(saved)
             found[knee, v] = g
     return found

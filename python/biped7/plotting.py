@@ -120,11 +120,12 @@ def draw_robot(ax, row, *, knee=None, params=None, alpha=1.0, ground=True):
     return fig
 
 
-def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=None, dpi=80):
+def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=None, dpi=80, follow=None):
     """Write a GIF of the stick figure over the whole result (PillowWriter): the robot (left leg blue,
     right red, the whole-body centre of mass as a black x), its start pose faint, the time top left.
-    ``speed`` > 1 plays faster than real time. Returns the path. (``knee``, ``params``: not needed,
-    as in :func:`draw_robot`.)"""
+    ``speed`` > 1 plays faster than real time. ``follow``: the frame moves with the hip (a window
+    1.6 m wide; default: when the run covers more than 2 m, e.g. walking), else it frames the whole run.
+    Returns the path. (``knee``, ``params``: not needed, as in :func:`draw_robot`.)"""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
     t = result["time"]
@@ -132,6 +133,13 @@ def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=No
     frames = np.clip(frames, 0, len(t) - 1)
     fig, ax = plt.subplots(figsize=(5, 5))
     _robot_axes(ax, result, title)
+    xlim = ax.get_xlim()
+    if follow is None:
+        follow = xlim[1] - xlim[0] > 2.0
+    if follow:
+        half = 0.8
+        ax.set_ylim(-0.05, max(ax.get_ylim()[1], 2 * half - 0.05))
+        ax.set_xticks(np.arange(np.floor(xlim[0] * 2) / 2, xlim[1] + 0.5, 0.5))
     ghost = StickFigure(ax, result[0], alpha=0.2, show_com=False, lw=2)
     stick = StickFigure(ax, result[0])
     # the time top left and the key top right: above the robot, off the feet
@@ -141,6 +149,9 @@ def animate(result, path, *, knee=None, params=None, fps=25, speed=1.0, title=No
 
     def update(i):
         label.set_text(f"t = {t[i]:.2f} s")
+        if follow:
+            x = float(result["xH"][i])
+            ax.set_xlim(x - half, x + half)
         return stick.update(result[i]) + [label]
 
     anim = FuncAnimation(fig, update, frames=frames, blit=False)
