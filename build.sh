@@ -25,8 +25,11 @@ venv() {
     if [ ! -f "$stamp" ] || [ python/pyproject.toml -nt "$stamp" ]; then
         echo "== installing biped7 and its runtime dependencies into $VENV (numpy, scipy, fmpy, python-control,"
         echo "   matplotlib, tqdm, pillow; about a minute the first time)"
-        "$PY" -m pip install -q --upgrade pip
-        "$PY" -m pip install -q --progress-bar on -e python
+        # pip >= 21.3 for an editable install from pyproject.toml (an older bundled pip is upgraded);
+        # --no-compile: the modules used are byte-compiled when first imported, instead of all of scipy
+        # and matplotlib up front
+        "$PY" -m pip install -q "pip>=21.3"
+        "$PY" -m pip install -q --no-compile -e python
         touch "$stamp"
     fi
 }
@@ -37,7 +40,7 @@ venv_test() {
     if [ ! -f "$stamp" ] || [ python/pyproject.toml -nt "$stamp" ]; then
         echo "== installing the test extras into $VENV (pytest, Pinocchio, sympy, libcosimpy, ecospy; a few minutes"
         echo "   the first time)"
-        "$PY" -m pip install -q -e "python[test]"
+        "$PY" -m pip install -q --no-compile -e "python[test]"
         touch "$stamp"
     fi
 }
@@ -77,8 +80,11 @@ demo() {
     local t0=$SECONDS
     venv
     fmu
+    echo "   (set-up: $((SECONDS - t0)) s)"
     echo "== 1/2 push recovery on one foot: LQR on the FMU, 3 s after a trunk push (examples/flagship_push_recovery.py)"
+    local t1=$SECONDS
     "$PY" examples/flagship_push_recovery.py
+    echo "   (push recovery: $((SECONDS - t1)) s)"
     echo "== 2/2 walking: the shipped minimum-torque gaits (CK, RK, 0.4 m/s) walked 6 steps each on the FMU with"
     echo "   contact_auto (examples/walk.py --quick; the full study, about 10 minutes: .venv/bin/python examples/walk.py)"
     "$PY" examples/walk.py --quick
