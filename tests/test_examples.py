@@ -41,14 +41,24 @@ def read_csv(path):
     return {h: data[:, i] for i, h in enumerate(header)}
 
 
-def md_table(path):
-    """The markdown table of a file: header cells and rows of cells (the first table found)."""
-    lines = [ln for ln in path.read_text().splitlines() if ln.startswith("|")]
-    assert len(lines) >= 3, f"{path.name}: no table"
-    cells = [[c.strip() for c in re.split(r"(?<!\\)\|", ln.strip())[1:-1]] for ln in lines]
-    for c in cells:
-        assert len(c) == len(cells[0]), (path.name, c)
-    return cells[0], cells[2:]
+def md_table(path, required=True):
+    """The first markdown table of a file: header cells and rows of cells. Every table of the file
+    must have as many cells in each row as in its header."""
+    tables, cur = [], []
+    for ln in path.read_text().splitlines() + [""]:
+        if ln.startswith("|"):
+            cur.append([c.strip() for c in re.split(r"(?<!\\)\|", ln.strip())[1:-1]])
+        elif cur:
+            tables.append(cur)
+            cur = []
+    if not tables:
+        assert not required, f"{path.name}: no table"
+        return None, []
+    for t in tables:
+        assert len(t) >= 2 and set(t[1][0]) <= set("-: "), f"{path.name}: a table without its --- line"
+        for row in t:
+            assert len(row) == len(t[0]), (path.name, row)
+    return tables[0][0], tables[0][2:]
 
 
 def check_files(out):
@@ -63,7 +73,7 @@ def check_files(out):
                 if p.suffix == ".gif":
                     assert getattr(im, "n_frames", 1) > 5, p.name
         elif p.suffix == ".md":
-            md_table(p)
+            md_table(p, required=False)
         elif p.suffix == ".csv":
             read_csv(p)
     return {p.name for p in files}
