@@ -204,7 +204,8 @@ def plot_contacts(result, path, *, knee, params=None, title=""):
     of both feet (mode_left/mode_right; none 0, flat 1, heel 2, toe 3) with the events (result.events,
     if any) as ticks. Returns the path."""
     import matplotlib.pyplot as plt
-    core = _core(knee, params)
+    from .core import Core
+    core = Core(knee, params)
     t = result["time"]
     names = {0: "none", 1: "flat", 2: "heel", 3: "toe"}
     N = np.zeros((len(t), 4))
