@@ -91,7 +91,7 @@ def test_sweep_writes_the_table_of_the_api(tmp_path):
     p = run(*args)
     names, rows = read_csv(table)
     assert names[:3] == ["knee", "speed", "r1"]
-    for c in ("cost", "cot", "period", "step_length", "feasible", "reason", "seconds", "cached", "file"):
+    for c in ("cost", "cot", "period", "step_length", "feasible", "reason", "seconds", "cpu_seconds", "cached", "file"):
         assert c in names
     refs = direct([["RK", 0.4, {"r1": 0.03}], ["RK", 0.4, {"r1": 0.05}]], CHEAP, tmp_path / "direct")
     assert len(rows) == 2
@@ -111,7 +111,7 @@ def test_sweep_on_a_running_cluster(tmp_path):
     """--scheduler: the points run on the cluster at that address (here one in this process)."""
     from dask.distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp",
-                      dashboard_address=None) as cluster:
+                      dashboard_address=":0") as cluster:
         table = tmp_path / "t.csv"
         run("sweep", "--knees", "CK", "--speeds", "0.4", *_opts(CHEAP), "--scheduler", cluster.scheduler_address,
             "--out", table, "-q")

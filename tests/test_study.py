@@ -34,7 +34,7 @@ POINTS = list(itertools.product(KNEES, SPEEDS, PARAMS))
 def client():
     """A cluster of two worker processes the tests share (the sweep must not close it)."""
     from dask.distributed import Client, LocalCluster
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
     c = Client(cluster)
     yield c
     c.close()
@@ -72,11 +72,12 @@ def _same_as_direct(df, direct):
 def test_sweep_equals_the_direct_optimize_calls(swept, direct, client):
     df, store = swept
     assert list(df.columns[:3]) == ["knee", "speed", "m3"]
-    for c in ("cost", "cot", "period", "step_length", "feasible", "reason", "seconds", "file", "key"):
+    for c in ("cost", "cot", "period", "step_length", "feasible", "reason", "limit", "seconds", "cpu_seconds",
+              "cached", "file", "key"):
         assert c in df.columns
     _same_as_direct(df, direct)
     assert not df["cached"].any()
-    assert (df["seconds"] > 0).all()
+    assert (df["seconds"] > 0).all() and (df["cpu_seconds"] > 0).all()
     # the costs really differ between points (a sweep of one repeated point would pass the above)
     assert df["cost"].nunique() == len(POINTS)
     # the client given is still usable: the sweep did not close it

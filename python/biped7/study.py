@@ -41,7 +41,7 @@ from pathlib import Path
 RECORD_VERSION = 1
 # the columns every sweep table has, after knee, speed and the varied parameters
 RESULT_COLUMNS = ("cost", "cot", "period", "step_length", "feasible", "reason", "limit", "seconds",
-                  "cached", "file")
+                  "cpu_seconds", "cached", "file")
 # optimize() arguments the sweep sets itself
 _RESERVED = ("knee", "speed", "params", "progress")
 
@@ -204,7 +204,7 @@ def read_record(store, key):
 def _run_point(knee, speed, params, options):
     """Optimise one gait; never raises: a failure is returned with its reason. Returns (record, gait)."""
     from . import gait as G
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rec = {"cost": None, "cot": None, "period": None, "step_length": None, "feasible": False,
            "reason": "", "limit": ""}
     g = None
@@ -221,8 +221,8 @@ def _run_point(knee, speed, params, options):
             bad = sorted((v, k) for k, v in g.margins.items() if v < 0)
             rec.update(reason="constraint(s) violated: " + ", ".join(f"{k} {v:.3g}" for v, k in bad),
                        limit=bad[0][1] if bad else "")
-    rec.update(seconds=time.perf_counter() - t0, created=time.time(), host=socket.gethostname(),
-               pid=os.getpid())
+    rec.update(seconds=time.perf_counter() - t0, cpu_seconds=time.process_time() - c0, created=time.time(),
+               host=socket.gethostname(), pid=os.getpid())
     return rec, g
 
 
@@ -263,7 +263,8 @@ def gait_sweep(knees, speeds, params=None, *, client=None, store=None, progress=
         ``cost`` (N^2.m^2.s/m; NaN without a gait), ``cot`` (mechanical cost of transport, 1),
         ``period`` (s), ``step_length`` (m), ``feasible`` (bool), ``reason`` (why a point has no
         feasible gait, or what failed; "" otherwise), ``limit`` (the constraint that stopped it, if
-        one did), ``seconds`` (time of its optimisation on the worker, s), ``cached`` (True: read from
+        one did), ``seconds`` and ``cpu_seconds`` (wall-clock and CPU time of its optimisation on the
+        worker, s), ``cached`` (True: read from
         the store), ``file`` (the gait's .npz in the store, or None), and ``key`` (its store key).
 
     Raises
@@ -313,8 +314,9 @@ def _compute(todo, records, opts, client, store, progress, n_workers, save_gaits
     cluster = None
     if own:
         n = n_workers or os.cpu_count() or 1
+        # dashboard_address ":0": the scheduler's HTTP server (dashboard, if bokeh is installed) on a free port
         cluster = LocalCluster(n_workers=min(n, len(todo)), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=":0")
         client = Client(cluster)
     bar = None
     try:
@@ -334,7 +336,7 @@ def _compute(todo, records, opts, client, store, progress, n_workers, save_gaits
             except Exception as e:     # the cluster failed this task (worker died, cancelled): not stored
                 rec = dict(base, cost=None, cot=None, period=None, step_length=None, feasible=False,
                            reason=f"not computed ({type(e).__name__}: {e}); not stored, a rerun retries",
-                           limit="", seconds=None, created=time.time())
+                           limit="", seconds=None, cpu_seconds=None, created=time.time())
             else:
                 rec = dict(base, **rec)
                 if store is not None:     # a store that cannot be written stops the sweep (OSError)
@@ -363,10 +365,10 @@ def _table(points, keys, records, store):
         row = {"knee": k, "speed": v}
         row.update({n: p.get(n, defaults[n]) for n in varied})
         num = {c: (math.nan if r.get(c) is None else float(r[c]))
-               for c in ("cost", "cot", "period", "step_length", "seconds")}
+               for c in ("cost", "cot", "period", "step_length", "seconds", "cpu_seconds")}
         row.update(cost=num["cost"], cot=num["cot"], period=num["period"], step_length=num["step_length"],
                    feasible=bool(r.get("feasible")), reason=r.get("reason") or "", limit=r.get("limit") or "",
-                   seconds=num["seconds"], cached=bool(r.get("cached")),
+                   seconds=num["seconds"], cpu_seconds=num["cpu_seconds"], cached=bool(r.get("cached")),
                    file=str(store / r["gait"]) if store is not None and r.get("gait") else None, key=key)
         rows.append(row)
     df = pd.DataFrame(rows, columns=["knee", "speed"] + varied + list(RESULT_COLUMNS) + ["key"])
