@@ -319,16 +319,18 @@ def _compute(todo, records, opts, client, store, progress, n_workers, save_gaits
                                dashboard_address=":0")
         client = Client(cluster)
     bar = None
+    futures, pending = {}, set()
     try:
-        futures = {}
         for key, (k, v, p) in todo.items():
             f = client.submit(_run_point, k, v, p, opts, key=f"gait-{key}", pure=False)
             futures[f] = (key, k, v, p)
+            pending.add(f)
         if progress:
             from tqdm import tqdm
             bar = tqdm(total=len(todo) + n_cached, initial=n_cached, desc="gait sweep", unit="gait")
         for f in as_completed(futures):
             key, k, v, p = futures[f]
+            pending.discard(f)
             base = {"record_version": RECORD_VERSION, "key": key, "knee": k, "speed": v, "params": p,
                     "options": opts, "gait": None}
             try:
@@ -346,6 +348,11 @@ def _compute(todo, records, opts, client, store, progress, n_workers, save_gaits
             f.release()
             if bar is not None:
                 bar.update(1)
+    except BaseException:
+        # interrupted (Ctrl-C) or the store failed: leave no task running on the user's cluster
+        if pending:
+            client.cancel(list(pending))
+        raise
     finally:
         if bar is not None:
             bar.close()
