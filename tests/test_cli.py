@@ -224,3 +224,17 @@ def test_heavy_modules_only_where_needed():
             "print(sorted(m for m in ('dask', 'distributed', 'pandas') if m in sys.modules))\n")
     p = subprocess.run([sys.executable, "-c", code, "info"], env=env(), capture_output=True, text=True, check=True)
     assert p.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_console_script_is_installed_with_the_package():
+    """pyproject's [project.scripts]: installing biped7 puts a `biped7` command beside the interpreter."""
+    try:
+        eps = metadata.distribution("biped7").entry_points
+    except metadata.PackageNotFoundError:
+        pytest.skip("biped7 is not installed (tests run from the checkout's python/ only)")
+    (ep,) = [e for e in eps if e.group == "console_scripts" and e.name == "biped7"]
+    assert ep.value == "biped7.cli:main"
+    from pathlib import Path
+    exe = Path(sys.executable).parent / "biped7"
+    p = subprocess.run([str(exe), "--help"], env=env(), capture_output=True, text=True)
+    assert p.returncode == 0 and "sweep" in p.stdout
