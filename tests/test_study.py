@@ -235,3 +235,19 @@ def test_import_biped7_does_not_import_dask_or_pandas():
     code = "import sys, biped7, biped7.study; print(sorted(m for m in ('dask', 'distributed', 'pandas') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], env=env(), capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_points_of_another_code_version_are_reused_with_a_warning(swept, client, tmp_path, monkeypatch):
+    import shutil
+    df, store = swept
+    copy = tmp_path / "store"
+    shutil.copytree(store, copy)
+    rec_path = copy / f"{df['key'][0]}.json"
+    rec = json.loads(rec_path.read_text())
+    assert rec["code"] == study.code_fingerprint()
+    rec["code"] = "0" * 16                           # as if computed by another optimiser
+    rec_path.write_text(json.dumps(rec))
+    monkeypatch.setattr(study, "_run_point", None)   # nothing may be computed
+    with pytest.warns(UserWarning, match="1 point"):
+        again = study.gait_sweep(KNEES, SPEEDS, PARAMS, client=client, store=copy, progress=False, **CHEAP)
+    assert again["cached"].all() and again["cost"].tolist() == df["cost"].tolist()

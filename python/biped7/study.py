@@ -11,14 +11,16 @@ run again with the same store, it computes only the points that are missing.
 digits) of (knee, speed, params, options): the same point with the same optimiser options always has the
 same file, whichever sweep it was part of, so sweeps that overlap share their points. The record
 (format :data:`RECORD_VERSION`, plain JSON) holds the inputs, the row's values, ``created`` (Unix time,
-s) and the host and process that computed it; the gait itself is saved beside it as ``<key>.npz``
+s), the host and process that computed it and ``code`` (:func:`code_fingerprint`: the version of the
+gait code and core library that computed it); the gait itself is saved beside it as ``<key>.npz``
 (:meth:`biped7.gait.Gait.save`; :func:`biped7.gait.load` reads it). Every file is written atomically
 (a temporary file in the store, then ``os.replace``), the gait before its record, so a record present
 means a finished point. A point that fails is a record too (``feasible`` false, ``reason`` why):
 rerunning does not repeat a computation that failed for a reason of its own (an infeasible speed, an
 error of the optimiser). Only failures of the cluster (a worker that died, a cancelled task) are not
-stored, so a rerun retries them. The key does not include the code version: after changing the
-optimiser, use a new store.
+stored, so a rerun retries them. The key does not include the code version: points computed by
+another version are reused with a warning naming how many; after changing the optimiser, use a new
+store.
 
 Only the client process writes the store (results come back to it as they complete), so it works with
 any cluster, whether or not the workers see the client's file system.
@@ -200,6 +202,27 @@ def read_record(store, key):
     return rec
 
 
+_CODE = []
+
+
+def code_fingerprint():
+    """16 hex digits of the SHA-256 of the code a gait comes from: the sources of biped7.gait and the C
+    core library. Kept in each record (``code``), so that points computed by another version can be
+    told apart; it is not part of the key."""
+    if not _CODE:
+        from . import core
+        h = hashlib.sha256()
+        gait_dir = Path(__file__).resolve().parent / "gait"
+        for f in sorted(gait_dir.glob("*.py")) + [core.library_path()]:
+            h.update(f.name.encode())
+            try:
+                h.update(f.read_bytes())
+            except OSError:
+                pass
+        _CODE.append(h.hexdigest()[:16])
+    return _CODE[0]
+
+
 # ---------------------------------------------------------------- one point (runs on a worker)
 def _run_point(knee, speed, params, options):
     """Optimise one gait; never raises: a failure is returned with its reason. Returns (record, gait)."""
@@ -303,6 +326,12 @@ def gait_sweep(knees, speeds, params=None, *, client=None, store=None, progress=
             records[key] = rec
         else:
             todo[key] = (k, v, p)
+    stale = sum(r.get("code") != code_fingerprint() for r in records.values())
+    if stale:
+        import warnings
+        warnings.warn(f"store {store}: {stale} point(s) were computed by another version of biped7.gait or "
+                      "of the core (record field 'code'); they are reused as they are: use a new store to "
+                      "recompute them", stacklevel=2)
     if todo:
         _compute(todo, records, opts, client, store, progress, n_workers, save_gaits, len(records))
     return _table(points, keys, records, store)
@@ -332,7 +361,7 @@ def _compute(todo, records, opts, client, store, progress, n_workers, save_gaits
             key, k, v, p = futures[f]
             pending.discard(f)
             base = {"record_version": RECORD_VERSION, "key": key, "knee": k, "speed": v, "params": p,
-                    "options": opts, "gait": None}
+                    "options": opts, "gait": None, "code": code_fingerprint()}
             try:
                 rec, g = f.result()
             except Exception as e:     # the cluster failed this task (worker died, cancelled): not stored
