@@ -287,8 +287,8 @@ def gait_sweep(knees, speeds, params=None, *, client=None, store=None, progress=
         ``period`` (s), ``step_length`` (m), ``feasible`` (bool), ``reason`` (why a point has no
         feasible gait, or what failed; "" otherwise), ``limit`` (the constraint that stopped it, if
         one did), ``seconds`` and ``cpu_seconds`` (wall-clock and CPU time of its optimisation on the
-        worker, s), ``cached`` (True: read from
-        the store), ``file`` (the gait's .npz in the store, or None), and ``key`` (its store key).
+        worker, s), ``cached`` (True: read from the store), ``file`` (the gait's .npz in the store,
+        or None), and ``key`` (its store key).
 
     Raises
     ------
