@@ -25,8 +25,8 @@ from biped7 import study
 from study_support import CHEAP, CHEAP_STRICT, direct as direct_calls, env
 
 KNEES = ["CK", "RK"]
-SPEEDS = [0.3, 0.4]
-PARAMS = [{}, {"m3": 22.0}]          # trunk 10 % heavier: changes both knees' gaits
+SPEEDS = [0.4]
+PARAMS = [{}, {"m3": 22.0}, {"m3": 18.0}]          # trunk 10 % heavier, lighter: changes both knees' gaits
 POINTS = list(itertools.product(KNEES, SPEEDS, PARAMS))
 
 
