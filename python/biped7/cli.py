@@ -9,8 +9,8 @@ Subcommands::
 
 Exit codes: 0 success; 2 a bad argument (one line from argparse or from the check of the values);
 1 a computation that failed (no gait meets the constraints, the FMU stopped). Errors are one line on
-stderr, never a traceback. Heavy modules (dask, pandas, matplotlib) are imported only by the
-subcommands that need them.
+stderr, never a traceback. dask and pandas are imported only by ``sweep``, matplotlib's backend is
+set by ``walk`` (python-control, which ``import biped7`` imports, brings matplotlib in already).
 """
 from __future__ import annotations
 
