@@ -19,12 +19,13 @@ forces of :func:`biped7.plotting.plot_contacts`. Units: SI (rad, m, s, kg, N, N.
 """
 from .errors import InvalidSetupError, SimulationError
 from .fmu import CONTACT_KINDS, INPUT_NAMES, KNEES, STATE_NAMES, X_NAMES, XD_NAMES, XDD_NAMES, fmu_path
-from .linear import (LQRController, Linearization, contact_jacobian, default_weights, equilibrium_torques, mass_matrix,
+from .linear import (LQRController, Linearization, TrajectoryLinearization, contact_jacobian, default_weights,
+                     equilibrium_torques, linearize_trajectory, mass_matrix,
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
 from .simulation import EVENT_DTYPE, SimulationResult, events_from_log, outputs_at_start, simulate
 from . import gait  # noqa: E402  (minimum-torque gaits and walking: biped7.gait)
 
-__all__ = ["simulate", "equilibrium_torques", "linearize", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
+__all__ = ["simulate", "equilibrium_torques", "linearize", "linearize_trajectory", "TrajectoryLinearization", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "mass_matrix", "default_weights",
            "uncontrollable_modes", "outputs_at_start", "X_NAMES", "XD_NAMES", "XDD_NAMES", "STATE_NAMES",
            "INPUT_NAMES", "KNEES", "CONTACT_KINDS", "fmu_path", "SimulationResult", "events_from_log",

@@ -600,3 +600,138 @@ def lqr(start, *, knee, contact_left, contact_right, Q=None, R=None, params=None
         K, _, poles = control.lqr(sys, Qm, Rm)
     return LQRController(K, lin, Qm, Rm, np.asarray(poles), residual, knee, contact_left, contact_right,
                          params)
+
+
+# ---- linearisation along a trajectory (moving states; issue 17) -----------------------------------
+
+@dataclass
+class TrajectoryLinearization:
+    """The model linearised at each point of a trajectory (:func:`linearize_trajectory`).
+
+    At point i the minimal state is z = (xi, eta) = (dX_ind, dX'_ind): deviations of the independent
+    coordinates ``coordinates`` and of their rates; the full deviation is dX = N[i] xi,
+    dX' = N[i] eta + M[i] xi (on the contacts to first order), and dz/dt = A[i] z + B[i] dGamma.
+    """
+    A: np.ndarray           # (n, 2k, 2k)
+    B: np.ndarray           # (n, 2k, 6)
+    N: np.ndarray           # (n, 9, k): dX per unit xi (identity on the independent rows)
+    M: np.ndarray           # (n, 9, k): dX' per unit xi (zero on the independent rows)
+    Xdd: np.ndarray         # (n, 9): the accelerations at the points (rad/s2, m/s2)
+    coordinates: list       # the k independent coordinates (names of X)
+    independent: np.ndarray  # their indices in X
+    mode: str
+    calls: int = 0          # directional-derivative calls made
+
+
+def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, params=None, fmu=None,
+                         coordinates=None):
+    """The model linearised at moving states X, X' and torques Gamma (one point or n points), in
+    minimal coordinates of the active contacts: the time-varying linear model along a trajectory.
+
+    Unlike :func:`linearize` the points need not be at rest: each must satisfy the active contacts
+    (positions and velocities; the FMU's initialisation projects it, a change of round-off size for a
+    state taken from a simulation). The minimal coordinates are k independent coordinates of X
+    (``coordinates``; default the ones :func:`minimal_basis` with basis='coordinates' picks, e.g.
+    q1..q6 in single flat support) and their rates, the same at every point, so that the state
+    z = (xi, eta) satisfies xi' = eta exactly (no time-varying basis to differentiate).
+
+    Method, at each point: one initialisation of the cached FMU instance at (X, X', Gamma) and
+    fmi2GetDirectionalDerivative (exact) of X'' and of the contact points' outputs (xAnkleL, ...)
+    along the 9 unit positions, the 9 unit rates and the 6 unit torques: F_X, F_V (9 x 9), F_G
+    (9 x 6) and the contact Jacobian A_c. N = the null-space basis of A_c with identity on the
+    independent rows; on the contacts the dependent rates follow from A_c X' = 0, whose derivative
+    along dX = N xi gives M: A_c M xi = -(dA_c/dX . N xi) X' (the curvature of the contact points, from
+    the C core's exact directional derivative of its contact rows: FMI has no word for it). Then
+
+        A = [[0, I], [S (F_X N + F_V M), S F_V N]],   B = [[0], [S F_G]]
+
+    with S the independent rows. Checked against central differences of the FMU (tests).
+
+    Parameters
+    ----------
+    X, Xd : array (9,) or (n, 9)
+        Coordinates q0..q6, xH, zH (rad, m) and their rates (rad/s, m/s).
+    Gamma : array (6,) or (n, 6)
+        Torques (N.m) held at each point.
+    knee, contact_left, contact_right, params, fmu
+        As in :func:`biped7.simulate`.
+    coordinates : list of str, optional
+        The k independent coordinates (names of X).
+
+    Returns
+    -------
+    TrajectoryLinearization (arrays with a leading axis n; for a single point n = 1).
+    """
+    from .core import PARAM_NAMES, Core
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    Xd = np.atleast_2d(np.asarray(Xd, dtype=float))
+    G = np.atleast_2d(np.asarray(Gamma, dtype=float))
+    n = X.shape[0]
+    for name, a, w in (("X", X, 9), ("Xd", Xd, 9), ("Gamma", G, 6)):
+        if a.ndim != 2 or a.shape != (n, w):
+            raise ValueError(f"{name} must have shape ({w},) or (n, {w}) with n = {n} points, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} contains NaN or Inf")
+    prober = _Prober(fmu, knee, contact_left, contact_right, params)
+    info, inst = prober.info, prober.inst
+    if not _fmu_has_derivatives(info):
+        raise ValueError(f"linearize_trajectory: the FMU {info.path} provides no directional derivatives")
+    feet = [(f, k, i) for f, k, i in (("left", prober.left, 0), ("right", prober.right, 5)) if k != "none"]
+    pnames = [p for f, k, _ in feet for p in _CONTACT_POINTS[f, k]]
+    unknown = [info.vr(v) for v in XDD_NAMES + tuple(pnames)]
+    kx, kv, kg = ([info.vr(v) for v in names] for names in (X_NAMES, XD_NAMES, INPUT_NAMES))
+    core = Core(prober.knee, {k: v for k, v in prober.params.items() if k in PARAM_NAMES})
+    dd = inst.fmu.getDirectionalDerivative
+    eye9, eye6 = np.eye(9), np.eye(6)
+    indep = None
+    out = {}
+    calls = 0
+    for i in range(n):
+        start = dict(zip(X_NAMES, X[i].tolist()))
+        start.update(zip(XD_NAMES, Xd[i].tolist()))
+        y = prober.run(start, G[i])
+        Xi = np.array([y[v] for v in X_NAMES])
+        Xdi = np.array([y[v] for v in XD_NAMES])
+        Jx = np.array([dd(unknown, kx, list(e)) for e in eye9]).T        # (9 + points, 9)
+        Jv = np.array([dd(unknown, kv, list(e)) for e in eye9]).T[:9]
+        Jg = np.array([dd(unknown, kg, list(e)) for e in eye6]).T[:9]
+        calls += 24
+        rows, curv = [], []
+        for j, (f, kind, ifoot) in enumerate(feet):
+            rows += [Jx[9 + 2 * j], Jx[9 + 2 * j + 1]]
+            if kind == "flat":
+                rows.append(eye9[ifoot])
+        A_c = np.vstack(rows) if rows else np.zeros((0, 9))
+        if indep is None:
+            if coordinates is None:
+                _, names = minimal_basis(A_c, "coordinates")
+                coordinates = [v[3:] for v in names]
+            N0, _ = minimal_basis(A_c, list(coordinates))
+            indep = np.array([X_NAMES.index(v) for v in coordinates])
+            dep = np.array([j for j in range(9) if j not in indep], dtype=int)
+            k = len(indep)
+            for key, shape in (("A", (2 * k, 2 * k)), ("B", (2 * k, 6)), ("N", (9, k)), ("M", (9, k)),
+                               ("Xdd", (9,))):
+                out[key] = np.zeros((n,) + shape)
+        N, _ = minimal_basis(A_c, list(coordinates))
+        # curvature of the contact rows: (dA_c/dX . N_j) X', from the core's exact row derivatives
+        Hc = np.zeros((A_c.shape[0], k))
+        for j in range(k):
+            parts = []
+            for f, kind, _ in feet:
+                dA, _, _ = core.contact_rows_dir(f, kind, Xi, Xdi, N[:, j], np.zeros(9))
+                parts.append(dA @ Xdi)
+            Hc[:, j] = np.concatenate(parts) if parts else []
+        M = np.zeros((9, k))
+        if A_c.shape[0]:
+            M[dep] = -np.linalg.lstsq(A_c[:, dep], Hc, rcond=1e-12)[0]
+        Fx, Fv, Fg = Jx[:9], Jv, Jg
+        out["A"][i, :k, k:] = np.eye(k)
+        out["A"][i, k:, :k] = (Fx @ N + Fv @ M)[indep]
+        out["A"][i, k:, k:] = (Fv @ N)[indep]
+        out["B"][i, k:] = Fg[indep]
+        out["N"][i], out["M"][i] = N, M
+        out["Xdd"][i] = [y[v] for v in XDD_NAMES]
+    return TrajectoryLinearization(A=out["A"], B=out["B"], N=out["N"], M=out["M"], Xdd=out["Xdd"],
+                                   coordinates=list(coordinates), independent=indep,
+                                   mode=mode_name(knee, contact_left, contact_right), calls=calls)
