@@ -621,10 +621,12 @@ class TrajectoryLinearization:
     independent: np.ndarray  # their indices in X
     mode: str
     calls: int = 0          # directional-derivative calls made
+    extra: np.ndarray = None         # (n, outputs, 24): gradients of the requested outputs
+    extra_values: np.ndarray = None  # (n, outputs)
 
 
 def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, params=None, fmu=None,
-                         coordinates=None):
+                         coordinates=None, outputs=()):
     """The model linearised at moving states X, X' and torques Gamma (one point or n points), in
     minimal coordinates of the active contacts: the time-varying linear model along a trajectory.
 
@@ -657,6 +659,9 @@ def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, par
         As in :func:`biped7.simulate`.
     coordinates : list of str, optional
         The k independent coordinates (names of X).
+    outputs : sequence of str
+        FMU outputs (e.g. 'FzL') whose exact gradients d y / d(X, X', Gamma) (24 each) are wanted:
+        ``extra`` (n, len(outputs), 24) and their values ``extra_values`` (n, len(outputs)).
 
     Returns
     -------
@@ -678,7 +683,14 @@ def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, par
         raise ValueError(f"linearize_trajectory: the FMU {info.path} provides no directional derivatives")
     feet = [(f, k, i) for f, k, i in (("left", prober.left, 0), ("right", prober.right, 5)) if k != "none"]
     pnames = [p for f, k, _ in feet for p in _CONTACT_POINTS[f, k]]
-    unknown = [info.vr(v) for v in XDD_NAMES + tuple(pnames)]
+    outputs = tuple(outputs)
+    bad = [o for o in outputs if o not in info.variables]
+    if bad:
+        raise ValueError(f"outputs: unknown FMU output(s) {', '.join(bad)}")
+    unknown = [info.vr(v) for v in XDD_NAMES + tuple(pnames) + outputs]
+    ne = len(outputs)
+    extra = np.zeros((n, ne, 24))
+    extra_values = np.zeros((n, ne))
     kx, kv, kg = ([info.vr(v) for v in names] for names in (X_NAMES, XD_NAMES, INPUT_NAMES))
     core = Core(prober.knee, {k: v for k, v in prober.params.items() if k in PARAM_NAMES})
     dd = inst.fmu.getDirectionalDerivative
@@ -693,8 +705,12 @@ def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, par
         Xi = np.array([y[v] for v in X_NAMES])
         Xdi = np.array([y[v] for v in XD_NAMES])
         Jx = np.array([dd(unknown, kx, list(e)) for e in eye9]).T        # (9 + points, 9)
-        Jv = np.array([dd(unknown, kv, list(e)) for e in eye9]).T[:9]
-        Jg = np.array([dd(unknown, kg, list(e)) for e in eye6]).T[:9]
+        Jv_all = np.array([dd(unknown, kv, list(e)) for e in eye9]).T
+        Jg_all = np.array([dd(unknown, kg, list(e)) for e in eye6]).T
+        Jv, Jg = Jv_all[:9], Jg_all[:9]
+        if ne:
+            extra[i] = np.hstack([Jx[-ne:], Jv_all[-ne:], Jg_all[-ne:]])
+            extra_values[i] = [y[o] if o in y else inst.get_real([o])[0] for o in outputs]
         calls += 24
         rows, curv = [], []
         for j, (f, kind, ifoot) in enumerate(feet):
@@ -734,4 +750,5 @@ def linearize_trajectory(X, Xd, Gamma, *, knee, contact_left, contact_right, par
         out["Xdd"][i] = [y[v] for v in XDD_NAMES]
     return TrajectoryLinearization(A=out["A"], B=out["B"], N=out["N"], M=out["M"], Xdd=out["Xdd"],
                                    coordinates=list(coordinates), independent=indep,
-                                   mode=mode_name(knee, contact_left, contact_right), calls=calls)
+                                   mode=mode_name(knee, contact_left, contact_right), calls=calls,
+                                   extra=extra, extra_values=extra_values)

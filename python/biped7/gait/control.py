@@ -67,20 +67,28 @@ class GaitController:
         Xd = np.array([y["d" + n] for n in _core.X_NAMES])
         if self.stance == "right":
             X, Xd = relabel(X), relabel(Xd)
+        kinds = (ml, mr) if self.stance == "left" else (mr, ml)       # (stance, swing) modes
+        G = self.step_torque(t - self.t_step, X, Xd, kinds)
+        return G[::-1].copy() if self.stance == "right" else G
+
+    def step_torque(self, tau, X, Xd, kinds):
+        """The law at time tau (s) since the step began, for the state X, X' (9 each) in the frame
+        of the stance foot (stance = left; relabelled by the caller otherwise) and the FMU's modes
+        kinds = (stance mode, swing mode) (0 none, 1 flat, 2 heel, 3 toe): the torques Gamma1..6
+        (N.m) in that frame."""
         # the torques are held over [t, t + hold): aim at the middle of that interval, where the
         # state is predicted to first order (a zero-order hold lags by hold/2 otherwise)
         h2 = 0.5 * self.hold
-        s = min((t + h2 - self.t_step) / self.T, self.s_max)
+        s = min((tau + h2) / self.T, self.s_max)
         pd, dpd, ddpd = self.reference(s)
-        X, Xd = X.copy(), Xd.copy()
+        X, Xd = np.array(X, dtype=float), np.array(Xd, dtype=float)
         if h2:
             X[_P] += h2 * Xd[_P]
             Xd[_P] += h2 * (ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P]))
         a = ddpd + self.kp * (pd - X[_P]) + self.kd * (dpd - Xd[_P])
-        kinds = (ml, mr) if self.stance == "left" else (mr, ml)       # (stance, swing) modes
         Xdd = np.zeros(9)
         Xdd[_P] = a
-        landing = t - self.t_step < 0.2 * self.T
+        landing = tau < 0.2 * self.T
         if kinds == (1, 0) or (kinds[1] == 0 and not landing):
             # flat stance (the designed mode; also a stance foot that has rolled onto its heel or toe
             # mid-step, which the flat-foot torques put back down): 6 DOF, 6 torques, square solve
@@ -105,4 +113,4 @@ class GaitController:
             if kinds[0] in (2, 3) and landing:
                 G = G.copy()
                 G[0] = 0.0        # a foot landing on its heel or toe rolls flat passively
-        return G[::-1].copy() if self.stance == "right" else G
+        return G

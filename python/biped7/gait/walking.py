@@ -7,15 +7,73 @@ from .. import core as _core
 from .common import _P, relabel
 from .control import _KINDS, GaitController
 
-def _row_start(row):
-    start = {n: float(row[n]) for n in _core.X_NAMES}
-    start.update({"d" + n: float(row["d" + n]) for n in _core.X_NAMES})
-    return start
+def _check_walk(gait, steps, push, start, step, controller):
+    """Every argument of :func:`walk` checked before any work: a ValueError naming it."""
+    import math
+    import numbers
+    from .. import _check
+    from ..fmu import KNEES, STATE_NAMES
+    if not hasattr(gait, "period") or not hasattr(gait, "start") or not hasattr(gait, "knee"):
+        raise ValueError(f"gait = {gait!r}: must be a biped7.gait.Gait")
+    if gait.knee not in KNEES:
+        raise ValueError(f"gait.knee = {gait.knee!r}: the FMU's knees are {', '.join(KNEES)}")
+    period = float(gait.period)
+    if not (math.isfinite(period) and period > 0):
+        raise ValueError(f"gait.period = {gait.period!r}: must be a finite time > 0 s")
+    if isinstance(steps, bool) or not isinstance(steps, (numbers.Integral, numbers.Real)):
+        raise ValueError(f"steps = {steps!r}: must be a whole number of steps >= 1")
+    if not (math.isfinite(float(steps)) and float(steps) == int(steps) and int(steps) >= 1):
+        raise ValueError(f"steps = {steps!r}: must be a whole number of steps >= 1")
+    steps = int(steps)
+    if step is not None:
+        step = _check.finite(step, "step")
+        if not 0 < step <= 0.05:
+            raise ValueError(f"step = {step}: the communication step must be in (0, 0.05] s")
+    ctrl_dt = getattr(controller, "dt", None) if controller is not None else None
+    if ctrl_dt is not None and step is not None and abs(step - ctrl_dt) > 1e-12:
+        raise ValueError(f"step = {step}: the controller was designed for a sample period of {ctrl_dt} s; "
+                         "leave step unset (it walks with the controller's)")
+    cg = getattr(controller, "gait", None)
+    if cg is not None and cg is not gait:
+        same = (cg.knee == gait.knee and abs(cg.period - gait.period) < 1e-12
+                and dict(cg.params) == dict(gait.params) and np.allclose(np.asarray(cg.alpha), np.asarray(gait.alpha)))
+        if not same:
+            raise ValueError(f"controller: designed for another gait ({cg.knee} {cg.speed:g} m/s, T = {cg.period:.4g} s) "
+                             f"than the one walked ({gait.knee} {gait.speed:g} m/s, T = {gait.period:.4g} s)")
+    stop = steps * period + 0.5 * period
+    if push is not None:
+        try:
+            tp, dx = push
+        except (TypeError, ValueError):
+            raise ValueError(f"push = {push!r}: must be (time, dict of state increments)") from None
+        tp = _check.finite(tp, "push time")
+        if not 0 < tp < stop:
+            raise ValueError(f"push time = {tp} s: must be inside the walk, (0, {stop:.4g}) s for {steps} step(s)")
+        if not isinstance(dx, dict) or not dx:
+            raise ValueError(f"push increments = {dx!r}: must be a non-empty dict state name -> increment")
+        for k, v in dx.items():
+            if k not in STATE_NAMES:
+                raise ValueError(f"push increments[{k!r}]: unknown state name; the states are {', '.join(STATE_NAMES)}")
+            _check.finite(v, f"push increments[{k!r}]")
+        push = (tp, {k: float(v) for k, v in dx.items()})
+    if start is not None:
+        if not isinstance(start, dict):
+            raise ValueError(f"start must be a dict of state start values, got {type(start).__name__}")
+        for k, v in start.items():
+            if k not in STATE_NAMES:
+                raise ValueError(f"start[{k!r}]: unknown state name; the states are {', '.join(STATE_NAMES)}")
+            _check.finite(v, f"start[{k!r}]")
+    return steps, stop, push, step
 
 
-def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, controller_params=None,
-         push=None, start=None, progress=None):
+def walk(gait, steps, *, fmu=None, step=None, kp=900.0, kd=60.0, params=None, controller_params=None,
+         push=None, start=None, progress=None, controller=None):
     """Walk the gait in closed loop on the FMU with its automatic contact (contact_auto).
+
+    The loop is :class:`biped7.orbit.Walker`: torques held over each communication step, and the
+    control grid restarted at every touchdown of the swing foot (the FMU state saved before each
+    step, a step that contains the touchdown taken again up to just after it), so every step of
+    the walk is the same sampled-data map (``biped7.orbit.step_map``).
 
     Parameters
     ----------
@@ -23,91 +81,79 @@ def walk(gait, steps, *, fmu=None, step=1e-3, kp=900.0, kd=60.0, params=None, co
     steps : int
         Steps to walk: the run lasts steps * T (+ T/2 to see the last touchdown).
     fmu : path, optional
-    step : float
-        Communication step (s).
+    step : float, optional
+        Communication step (s): the controller's sample period (default: the controller's ``dt``,
+        1 ms for the computed-torque controller).
     kp, kd : float
-        Gains of :class:`GaitController`.
+        Gains of the default computed-torque controller (:class:`GaitController`).
     params : dict, optional
         The FMU's parameters (default: the gait's); e.g. {'m3': 22.0} for a trunk 10 % heavier than
         the controller's model.
     controller_params : dict, optional
-        The controller's model parameters (default: the gait's).
+        The computed-torque controller's model parameters (default: the gait's).
     push : (time, dict), optional
-        At that time (s), add the dict's increments to the state (e.g. (3.3, {'dq6': 0.3}) for a trunk
-        push): the run is split there and restarted from the pushed state.
+        At the first sample at or after that time (s), add the dict's increments to the state (e.g.
+        (3.3, {'dq6': 0.3}) for a trunk push); the FMU restarts from the pushed state.
     start : dict, optional
         Start values overriding the gait's start (e.g. a perturbed initial state).
+    progress : bool, optional
+        A progress bar over the steps (default: more than 50 steps).
+    controller : None, 'computed-torque' or a controller for this gait (e.g. :func:`biped7.orbit.lqr`)
+        None: the computed-torque one.
 
     Returns
     -------
-    The :func:`biped7.simulate` result (columns of every FMU output, mode_left, mode_right; attribute
-    ``events``), with the attribute ``touchdowns``: the (time, new stance foot) of each step change
-    the controller saw.
+    The :func:`biped7.simulate`-like result (columns of every FMU output, mode_left, mode_right,
+    Gamma1..6; attribute ``events``), one row per sample (and one at each section just after a
+    touchdown), with the attribute ``touchdowns``: the (time, new stance foot) of each step change.
+
+    Raises
+    ------
+    ValueError
+        A bad argument (named), before any work.
+    SimulationError, biped7.orbit.WalkStopped
+        The FMU failed / the robot left the gait; ``.result`` holds the rows so far.
     """
-    from ..simulation import simulate
+    from .. import orbit
     from ..errors import SimulationError
-    steps = int(steps)
-    if steps < 1:
-        raise ValueError(f"steps = {steps}: must be >= 1")
-    ctrl = GaitController(gait, kp, kd, controller_params, hold=step)
-    fparams = dict(gait.params, **(params or {}))
-    st = dict(gait.start, **(start or {}))
-    stop = steps * gait.period + 0.5 * gait.period
-    kw = dict(knee=gait.knee, params=fparams, step=step, fmu=fmu, torques=ctrl, contact_auto=True,
-              progress=progress)
-    try:
-        res = _walk_runs(simulate, SimulationError, ctrl, stop, st, push, step, kw)
-    except SimulationError as e:
-        # the rows until the failure keep the step changes seen so far
-        if e.result is not None:
-            try:
-                e.result.touchdowns = list(ctrl.touchdowns)
-            except AttributeError:
-                pass
-        raise
-    try:
-        res.touchdowns = list(ctrl.touchdowns)
-    except AttributeError:
-        pass
-    return res
-
-
-def _walk_runs(simulate, SimulationError, ctrl, stop, st, push, step, kw):
-    if push is None:
-        res = simulate(stop, contact_left="flat", contact_right="none", start=st, **kw)
+    steps, stop, push, step = _check_walk(gait, steps, push, start, step, controller)
+    if controller is None or (isinstance(controller, str) and controller == "computed-torque"):
+        dt = 1e-3 if step is None else step
+        law = orbit.ComputedTorqueLaw(gait, dt, kp, kd, controller_params)
+    elif isinstance(controller, str):
+        raise ValueError(f"controller = {controller!r}: must be None, 'computed-torque' or a controller object")
     else:
-        tp, dx = push
-        n1 = int(round(tp / step))
-        r1 = simulate(n1 * step, contact_left="flat", contact_right="none", start=st, **kw)
-        last = r1[-1]
-        st2 = _row_start(last)
-        for k, v in dx.items():
-            st2[k] += v
-        ctrl.t_offset = float(last["time"])
+        law = getattr(controller, "law", controller)
+        dt = float(getattr(controller, "dt", None) or getattr(law, "dt", None) or (step or 1e-3))
+        if not callable(law):
+            raise ValueError(f"controller = {controller!r}: has no walking law (callable law(j, X, Xd, kinds))")
+    w = orbit.Walker(gait, fmu=fmu, params=params, dt=dt)
+    st = dict(gait.start, **(start or {}))
+    record = []
+    bar = None
+    show = progress if progress is not None else steps > 50
+    on_td = None
+    if show:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=steps, unit="step", desc="biped7.gait.walk", leave=False)
+
+        def on_td(*_):
+            bar.update(1)
+    try:
+        w.start(st)
+        td = w.walk(law, stop_time=stop, record=record, push=push, on_touchdown=on_td)
+    except (SimulationError, orbit.WalkStopped) as e:
+        td = getattr(w, "_touchdowns", [])
         try:
-            r2 = simulate(stop - n1 * step, contact_left=_KINDS[int(last["mode_left"])],
-                          contact_right=_KINDS[int(last["mode_right"])], start=st2, **kw)
-        except SimulationError as e:
-            if e.result is not None:
-                e.result = _join(r1, e.result, float(last["time"]))
-            raise
-        res = _join(r1, r2, float(last["time"]))
-    return res
-
-
-def _join(r1, r2, t_offset):
-    """Two simulate results one after the other (the second's time shifted; its first row, the
-    restart state, replaces the first's last)."""
-    r2 = r2.copy()
-    r2["time"] += t_offset
-    out = np.concatenate([np.asarray(r1)[:-1], np.asarray(r2)])
-    ev = [getattr(r, "events", None) for r in (r1, r2)]
-    if ev[0] is not None and ev[1] is not None:
-        e2 = ev[1].copy()
-        e2["time"] += t_offset
-        out = out.view(type(r1))
-        out.events = np.concatenate([ev[0], e2])
-    return out
+            e.result = orbit._result(w, record, td) if record else None
+        except Exception:
+            e.result = None
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        w.inst.free()
+    return orbit._result(w, record, td)
 
 
 def step_errors(result, gait):

@@ -1,0 +1,1033 @@
+"""Walking as a periodic orbit of the hybrid system (issue 17): the step-to-step (Poincare) map, its
+Floquet multipliers, and a periodic LQR along the orbit.
+
+**The section and its coordinates.** A step begins just after the touchdown of the swing foot
+(the plastic impact, the rear foot released) and ends just after the next one. Its state is the
+minimal state of the stance mode (stance foot flat): z = (p, p'), p = q1..q6 in the frame of the
+stance foot (legs relabelled when the right foot stands, :func:`biped7.gait.relabel`), 12 numbers.
+The step-to-step map P: z -> z_next; its Jacobian J at the orbit (deviations from the gait's
+section state) and J's eigenvalues, the Floquet multipliers, say whether and how fast a walk
+returns to the orbit: all inside the unit circle for a stable gait.
+
+**The sampled closed loop.** The controllers are sampled-data laws (torques held over each
+communication step dt, as the FMU takes them), and the walking loop (:class:`Walker`) restarts the
+control grid at every touchdown: the FMU state is saved before each step, and when a step contains
+the swing foot's touchdown it is taken again up to just after the touchdown (``SECTION_DELAY``
+after the located event). So the step map is a map of the 12 numbers z alone (with a global grid
+it would also depend on where the touchdown fell between two samples, and the walk would be
+forced by that offset at every step).
+
+**Two routes to J** (:func:`step_map`, ``method=``):
+
+- ``'variational'``: the nominal step is walked on the FMU (communication steps of dt / (2 m),
+  torques held over dt), the model is linearised at every recorded state with the torque held
+  there (:func:`biped7.linearize_trajectory`: the FMU's exact directional derivatives), the
+  variational equation is integrated with m RK4 steps per sample interval (the feedback closed
+  with the law's own derivative at each sample: -K_j for the LQR), and at the touchdown the
+  saltation matrix of the event (plastic impact map, its derivative by central differences of the C
+  core's impact; the event time's sensitivity from the landing corner's height) maps the
+  pre-impact deviation onto the section of the next step.
+- ``'fd'``: central differences of whole steps walked on the FMU with contact_auto, the FMU's
+  integrator at a tight tolerance; perturbations along the tangent directions of the contacts,
+  the realised (projected) start states read back and regressed on.
+
+The impact of the flat landing: the gait lands its swing foot flat, heel and toe together, with
+the foot still turning; off the orbit one corner touches first and the foot rolls onto the other
+within a few microseconds (two impacts). That makes the map piecewise smooth: the corner that
+touches first decides which of two Jacobians applies (``corner='heel'`` or ``'toe'`` in the
+variational route; the finite differences take one-sided differences on the matching side).
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import core as _core
+from .fmu import INPUT_NAMES, X_NAMES, XD_NAMES, Instance, load
+
+#: s: the section state is taken this long after the located touchdown, the pre-impact state this
+#: long before it (the FMU locates events to event_tolerance; a shorter step relocates it within a
+#: few 1e-9 s at the default solver tolerance)
+SECTION_DELAY = 1e-8
+PRE_DELAY = 1e-7
+_SWAP = np.array([5, 4, 3, 2, 1, 0, 6, 7, 8])
+_P = np.arange(1, 7)
+
+
+def minimal_state(X, Xd, stance="left"):
+    """z = (p, p') (12) of the stance frame from X, X' (9 each): p = q1..q6 after relabelling for a
+    right stance."""
+    X, Xd = np.asarray(X, dtype=float), np.asarray(Xd, dtype=float)
+    if stance == "right":
+        X, Xd = X[..., _SWAP], Xd[..., _SWAP]
+    return np.concatenate([X[..., 1:7], Xd[..., 1:7]], axis=-1)
+
+
+# ---- the walking loop --------------------------------------------------------------------------
+
+class WalkStopped(RuntimeError):
+    """The walk left the gait: the swing foot did not land within ``max_step_time``."""
+
+
+class Walker:
+    """The FMU with contact_auto, stepped by a sampled walking law with the control grid restarted
+    at every touchdown of the swing foot.
+
+    The law is called as ``law(j, X, Xd, kinds)`` at every sample j of a step (time j dt since its
+    section), with X, X' (9 each) in the stance frame and kinds = (stance mode, swing mode), and
+    returns the torques (6, N.m) in that frame; it may have ``start_step()``. Its torques are held
+    over dt (``substeps`` communication steps of the FMU).
+    """
+
+    def __init__(self, gait, *, fmu=None, params=None, dt=1e-3, substeps=1, tolerance=None):
+        from . import _check
+        self.info = info = load(fmu)
+        self.gait = gait
+        self.knee = gait.knee
+        unknown = [k for k in gait.params if k not in info.parameters or k in ("knee", "contact_left", "contact_right")]
+        if unknown:
+            raise ValueError(f"gait.params[{unknown[0]!r}]: not a parameter of the FMU {info.path.name} (the gait was "
+                             "designed for another model); its parameters are "
+                             + ", ".join(q for q in info.parameters if q not in ("knee", "contact_left", "contact_right")))
+        p = dict(gait.params, **(params or {}))
+        p["contact_auto"] = True
+        if tolerance is not None:
+            p["solver_tolerance"] = float(tolerance)
+            p["event_tolerance"] = min(1e-10, 1e-3 * float(tolerance))
+        self.params = _check.params({k: v for k, v in p.items() if k != "contact_auto"}, info)
+        self.params["contact_auto"] = True
+        self.dt, self.substeps = float(dt), int(substeps)
+        self.inst = inst = Instance(info)
+        names = inst._out_real
+        self.ix = np.array([names.index(n) for n in X_NAMES])
+        self.ixd = np.array([names.index(n) for n in XD_NAMES])
+        ints = inst._out_int
+        self.i_mode = (ints.index("mode_left"), ints.index("mode_right"))
+        self.i_count = ints.index("event_count")
+        fns = inst.fmu._functions
+        self._c_get_state, self._c_set_state = fns["fmi2GetFMUstate"], fns["fmi2SetFMUstate"]
+        self._state = ctypes.c_void_p()
+        self.max_step_time = 1.5 * gait.period
+        # how far before / after an event the states are taken (the event located again in a
+        # shorter step moves by about the integrator's error)
+        self.pre_delay = PRE_DELAY if tolerance is None or tolerance > 1e-11 else 1e-10
+
+    def start(self, start, t0=0.0, contacts=("flat", "none")):
+        self.inst.initialize(knee=self.knee, contact_left=contacts[0], contact_right=contacts[1], start=start,
+                             params=self.params, inputs=np.zeros(6), t0=t0)
+        self.t = t0
+
+    def _save(self):
+        st = self._c_get_state(self.inst.fmu.component, ctypes.byref(self._state))
+        if st > 1:
+            raise self.inst._error("fmi2GetFMUstate", len(self.inst.log), st)
+
+    def _restore(self):
+        st = self._c_set_state(self.inst.fmu.component, self._state)
+        if st > 1:
+            raise self.inst._error("fmi2SetFMUstate", len(self.inst.log), st)
+
+    def state(self):
+        """(X, X', modes (left, right), the Real outputs, Boolean outputs, Integer outputs) now."""
+        r = self.inst.real_outputs()
+        b, i = self.inst.other_outputs()
+        return r[self.ix], r[self.ixd], (int(i[self.i_mode[0]]), int(i[self.i_mode[1]])), r, b, i
+
+    @staticmethod
+    def _event_time(log, foot, what, ta, tb):
+        from .simulation import events_from_log
+        ev = events_from_log(log)
+        sel = ev[(ev["foot"] == foot) & (ev["what"] == what) & (ev["time"] >= ta) & (ev["time"] < tb)]
+        return float(sel["time"][0]) if len(sel) else None
+
+    def _touchdown_time(self, mark, foot, t0=-np.inf):
+        """The first touchdown of ``foot`` logged since ``mark`` (after t0), or None."""
+        from .simulation import events_from_log
+        ev = events_from_log(self.inst.log[mark:])
+        sel = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown") & (ev["time"] >= t0)]
+        return float(sel["time"][0]) if len(sel) else None
+
+    def walk(self, law, *, stance="left", steps=None, stop_time=None, record=None, trace=None,
+             push=None, keep_log=True, on_touchdown=None):
+        """Walk from the current state. Stops after ``steps`` touchdowns or at ``stop_time``.
+
+        record: a list receiving (t, Real outputs, Boolean, Integer, Gamma) at every sample;
+        trace: a list receiving (step index, sample j, tau, X, X', Gamma held) at the start of every
+        sample interval and at every communication point inside it (torque of that interval), and
+        the pre-impact state at the end of each step;
+        push: (time, dict of state increments) applied at the first sample at or after that time.
+        Returns the list of (touchdown time, new stance, section state z (12)) of each step change;
+        ``self.landings`` the corners of each landing in the order they touched, e.g. ('heel', 'toe')
+        or ('flat',) when both touched together.
+        """
+        dt, sub = self.dt, self.substeps
+        h = dt / sub
+        T = self.gait.period
+        inst = self.inst
+        touchdowns = self._touchdowns = []
+        self.landings = []
+        self.pre_states = []
+        j = 0
+        t_sec = self.t
+        step_no = 0
+        start_step = getattr(law, "start_step", None)
+        if start_step:
+            start_step()
+        X, Xd, modes, r, b, i = self.state()
+        n_events = int(i[self.i_count])
+        while True:
+            if push is not None and self.t >= push[0] - 1e-12:
+                X, Xd, modes = self._push(X, Xd, modes, push[1])
+                push = None
+                r = inst.real_outputs()
+                b, i = inst.other_outputs()
+            if stance == "left":
+                G = law(j, X, Xd, modes)
+            else:
+                G = law(j, X[_SWAP], Xd[_SWAP], (modes[1], modes[0]))[::-1]
+            G = np.asarray(G, dtype=float)
+            if G.shape != (6,) or not np.isfinite(G).all():
+                from . import _check
+                _check.gamma(G, f"torques returned by the walking law at t = {self.t:g} s")
+            inst.set_inputs(G)
+            if record is not None:
+                record.append((self.t, r.copy(), b.copy(), i.copy(), G.copy()))
+            if stop_time is not None and self.t >= stop_time - 1e-12:
+                break
+            n_trace = len(trace) if trace is not None else 0
+            if trace is not None:
+                trace.append((step_no, j, self.t - t_sec, X.copy(), Xd.copy(), G.copy(), 0))
+            self._save()
+            mark = len(inst.log)
+            t0 = self.t
+            for k in range(sub):
+                inst.do_step(self.t, h)
+                self.t = t0 + (k + 1) * h
+                if trace is not None:
+                    Xs, Xds = self.state()[:2]
+                    trace.append((step_no, j, self.t - t_sec, Xs, Xds, G.copy(), 0))
+            X, Xd, modes, r, b, i = self.state()
+            swing = 1 if stance == "left" else 0
+            t_td = None
+            if i[self.i_count] != n_events:
+                n_events = int(i[self.i_count])
+                if self.t - t_sec > 0.3 * T:
+                    t_td = self._touchdown_time(mark, "right" if stance == "left" else "left", t0)
+            if t_td is not None:
+                foot = "right" if stance == "left" else "left"
+                ev_log = inst.log[mark:]
+                del inst.log[mark:]
+                self._restore()
+                self.t = t0
+                pre = t_td - self.pre_delay
+                if trace is not None:
+                    del trace[n_trace + 1:]
+                    stance_foot = "left" if foot == "right" else "right"
+                    t_lo = self._event_time(ev_log, stance_foot, "lift-off", t0, t_td)
+                    d = self.pre_delay
+                    # just after the lift-off: past a corner of the landing foot that the release
+                    # brings to the ground within the FMU's touch tolerance (1e-9 m) too
+                    t_up = t_lo + 5e-9 if t_lo is not None else None
+                    pieces = [(t_lo - d, 0), (t_up, 1), (pre, 1)] if t_lo is not None else [(pre, 0)]
+                    for t_goal, phase in pieces:
+                        ta = self.t
+                        nsub = 2 * max(1, int(np.ceil((t_goal - ta) / (2 * h) - 1e-9)))
+                        if phase == 1 and t_goal == t_up:
+                            nsub = 1            # the lift-off instant: one short step over it
+                        hh = (t_goal - ta) / nsub
+                        for k in range(nsub):
+                            inst.do_step(self.t, hh)
+                            self.t = ta + (k + 1) * hh
+                            Xs, Xds = self.state()[:2]
+                            trace.append((step_no, j, self.t - t_sec, Xs, Xds, G.copy(), phase))
+                self.pre_states.append(self.state()[:2])
+                mark = len(inst.log)
+                if self.state()[2][swing] != 0:
+                    raise RuntimeError(f"internal: the touchdown at t = {t_td!r} s happened before {self.t!r} s "
+                                       "when the step was taken again")
+                t_end = t_td + self.pre_delay
+                for _ in range(8):     # the event relocated in a shorter step may lie a little later
+                    inst.do_step(self.t, t_end - self.t)
+                    self.t = t_end
+                    if self.state()[2][swing] != 0:
+                        break
+                    t_end += 10 * SECTION_DELAY
+                t_again = self._touchdown_time(mark, foot)
+                if t_again is not None:
+                    t_td = t_again          # the time the FMU located in the step it kept
+                self._land_flat(swing, G)
+                n_events = int(self.state()[5][self.i_count])
+                self.landings.append(self._landing_corners(mark, foot))
+                X, Xd, modes, r, b, i = self.state()
+                if not keep_log:
+                    inst.log.clear()
+                stance = foot
+                t_sec = self.t
+                j = 0
+                step_no += 1
+                touchdowns.append((t_td, stance, minimal_state(X, Xd, stance)))
+                if on_touchdown is not None:
+                    on_touchdown(t_td, stance, X, Xd)
+                if start_step:
+                    start_step()
+                if steps is not None and len(touchdowns) >= steps:
+                    if record is not None:
+                        record.append((self.t, r.copy(), b.copy(), i.copy(), G.copy()))
+                    break
+            else:
+                j += 1
+                if self.t - t_sec > self.max_step_time:
+                    raise WalkStopped(f"the swing foot did not land within {self.max_step_time:.3g} s of the "
+                                      f"step that began at t = {t_sec:.6g} s (gait period {T:.3g} s): the "
+                                      "robot left the gait")
+        self.stance = stance
+        return touchdowns
+
+    def _land_flat(self, swing, G, limit=0.05):
+        """After the first corner of the landing foot touched: step on (same torques) until its second
+        corner touches too, to just after that (the foot flat), or for at most ``limit`` s."""
+        inst = self.inst
+        t_start = self.t
+        for _ in range(100):
+            if self.state()[2][swing] in (0, 1) or self.t - t_start > limit:
+                return
+            self._save()
+            mark = len(inst.log)
+            inst.do_step(self.t, self.dt)
+            foot = "right" if swing == 1 else "left"
+            t_flat = self._touchdown_time(mark, foot, self.t)
+            if t_flat is None:
+                self.t += self.dt   # not flat yet: keep this step
+                continue
+            del inst.log[mark:]
+            self._restore()
+            if t_flat is None:
+                t_flat = self.t + self.dt - SECTION_DELAY
+            inst.do_step(self.t, t_flat + SECTION_DELAY - self.t)
+            self.t = t_flat + SECTION_DELAY
+            return
+
+    def _landing_corners(self, mark, foot):
+        from .simulation import events_from_log
+        ev = events_from_log(self.inst.log[mark:])
+        ev = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown")]
+        if len(ev) >= 2 and ev["time"][0] == ev["time"][1]:
+            return ("flat",)
+        return tuple(str(c) for c in ev["corner"])
+
+    def _push(self, X, Xd, modes, dx):
+        r = self.inst.real_outputs()
+        names = self.inst._out_real
+        st = {n: float(r[names.index(n)]) for n in X_NAMES + XD_NAMES}
+        for k, v in dx.items():
+            st[k] += v
+        kinds = ("none", "flat", "heel", "toe")
+        self.start(st, t0=self.t, contacts=(kinds[modes[0]], kinds[modes[1]]))
+        X, Xd, modes, _, _, _ = self.state()
+        return X, Xd, modes
+
+
+def _result(walker, record, touchdowns):
+    """A :func:`biped7.simulate`-like result (structured array, attribute events, touchdowns)."""
+    from .simulation import _assemble, _with_events
+    inst = walker.inst
+    if not record:
+        raise ValueError("no samples recorded")
+    times = np.array([r[0] for r in record])
+    reals = np.array([r[1] for r in record])
+    bools = np.array([r[2] for r in record])
+    ints = np.array([r[3] for r in record])
+    gam = np.array([r[4] for r in record])
+    res = _with_events(_assemble(walker.info, inst, times, reals, bools, ints, gam), inst.log)
+    res.touchdowns = [(t, s) for t, s, _ in touchdowns]
+    return res
+
+
+# ---- walking laws --------------------------------------------------------------------------------
+
+class ComputedTorqueLaw:
+    """The computed-torque controller (:class:`biped7.gait.GaitController`) as a walking law."""
+
+    def __init__(self, gait, dt=1e-3, kp=900.0, kd=60.0, params=None):
+        from .gait.control import GaitController
+        self.ctrl = GaitController(gait, kp, kd, params, hold=dt)
+        self.dt = float(dt)
+        self.gait = gait
+
+    def __call__(self, j, X, Xd, kinds):
+        return self.ctrl.step_torque(j * self.dt, X, Xd, kinds)
+
+
+class FeedforwardLaw:
+    """Open loop: the designed torques at the middle of each sample interval (no feedback)."""
+
+    def __init__(self, gait, dt=1e-3, s_max=1.3):
+        self.dt, self.gait = float(dt), gait
+        n = int(np.ceil(s_max * gait.period / dt)) + 1
+        s = (np.arange(n) + 0.5) * dt / gait.period
+        self.uff = gait.sample(s=s)[4]
+
+    def __call__(self, j, X, Xd, kinds):
+        return self.uff[min(j, len(self.uff) - 1)]
+
+
+class GainScheduleLaw:
+    """u_j = u_ff[j] - K[j] (z - z_ref[j]) with z = (p, p') of the stance frame: a time-varying
+    linear law over precomputed buffers (one gather, one 6 x 12 product per sample; past the end of
+    the schedule, a late touchdown, the last entry is held)."""
+
+    def __init__(self, uff, zref, K, dt):
+        self.uff, self.zref, self.K, self.dt = np.asarray(uff), np.asarray(zref), np.asarray(K), float(dt)
+        self.n = len(self.uff)
+        self._z = np.empty(12)
+
+    def __call__(self, j, X, Xd, kinds):
+        jj = j if j < self.n else self.n - 1
+        z = self._z
+        z[:6] = X[1:7]
+        z[6:] = Xd[1:7]
+        z -= self.zref[jj]
+        return self.uff[jj] - self.K[jj] @ z
+
+    def gain(self, j, z=None):
+        """d Gamma / d z at sample j (6 x 12)."""
+        return -self.K[min(j, self.n - 1)]
+
+
+def law_gain(law, j, X, Xd, N, M, h=1e-6):
+    """The law's derivative d Gamma / d z (6 x 12) at sample j and the state (X, X') of the stance
+    frame: exact for a gain schedule, else central differences of the law (a smooth function of
+    the measured state) along the tangent directions of the flat stance (X += N dp, X' += N dp' +
+    M dp)."""
+    if isinstance(law, GainScheduleLaw):
+        return law.gain(j)
+    if isinstance(law, FeedforwardLaw):
+        return np.zeros((6, 12))
+    out = np.zeros((6, 12))
+    for c in range(12):
+        dX = h * N[:, c] if c < 6 else np.zeros(9)
+        dXd = h * M[:, c] if c < 6 else h * N[:, c - 6]
+        out[:, c] = (np.asarray(law(j, X + dX, Xd + dXd, (1, 0))) - np.asarray(law(j, X - dX, Xd - dXd, (1, 0)))) / (2 * h)
+    return out
+
+
+# ---- the step map ------------------------------------------------------------------------------
+
+@dataclass
+class StepMap:
+    """The step-to-step map's Jacobian at the orbit (see :func:`step_map`).
+
+    ``J`` (12 x 12): d z_next / d z at the section state ``z`` (deviations of (p, p') of the stance
+    frame just after touchdown, rad and rad/s); ``multipliers``: its eigenvalues, largest modulus
+    first; ``piece``: which piece of the piecewise-smooth map J is (``PIECES``: 'flat-heel' /
+    'flat-toe' the foot lands flat, timed by its heel / toe; 'heel' / 'toe' that corner lands first,
+    the other a moment later); ``pieces``: every piece the route found; ``period``: the step time (s)
+    from that section state; ``method``; ``law``: the walking law; ``details``: by-products.
+    """
+    J: np.ndarray
+    multipliers: np.ndarray
+    method: str
+    z: np.ndarray
+    period: float
+    piece: str
+    pieces: dict
+    law: object = None
+    details: dict = field(default_factory=dict)
+
+    @property
+    def spectral_radius(self):
+        """Largest modulus of the multipliers."""
+        return float(np.abs(self.multipliers[0]))
+
+
+def multipliers(J):
+    """Eigenvalues of J, largest modulus first."""
+    lam = np.linalg.eigvals(J)
+    return lam[np.argsort(-np.abs(lam), kind="stable")]
+
+
+def _law_for(gait, controller, dt):
+    if controller is None:
+        return FeedforwardLaw(gait, dt)
+    if isinstance(controller, str):
+        if controller == "computed-torque":
+            return ComputedTorqueLaw(gait, dt)
+        raise ValueError(f"controller = {controller!r}: must be None, 'computed-torque' or a controller object")
+    return getattr(controller, "law", controller)
+
+
+def _start_dict(X, Xd):
+    st = dict(zip(X_NAMES, map(float, X)))
+    st.update(zip(XD_NAMES, map(float, Xd)))
+    return st
+
+
+def fixed_point(gait, law, *, fmu=None, params=None, dt=1e-3, steps=8, tolerance=1e-12):
+    """The section state (X, X' in the stance frame) of the sampled closed loop's periodic orbit:
+    where the walk from the gait's start is after ``steps`` steps (a stable loop converges there
+    geometrically); also the section states z of every step (steps x 12)."""
+    w = Walker(gait, fmu=fmu, params=params, dt=dt, tolerance=tolerance)
+    w.start(gait.start)
+    last = {}
+
+    def keep(t, stance, X, Xd):
+        last["X"], last["Xd"], last["stance"] = X.copy(), Xd.copy(), stance
+    td = w.walk(law, steps=steps, on_touchdown=keep, keep_log=False)
+    w.inst.free()
+    X, Xd = last["X"], last["Xd"]
+    if last["stance"] == "right":
+        X, Xd = X[_SWAP], Xd[_SWAP]
+    return X, Xd, np.array([z for _, _, z in td])
+
+
+def _first_corner(gait, X, Xd):
+    """The corner of the landing (right) foot that reaches the ground first from the pre-impact state
+    (X, X'): the smaller time to the ground z / -z' (the C core's corner rows)."""
+    core = _core.Core(gait.knee, {k: v for k, v in gait.params.items() if k in _core.PARAM_NAMES})
+    t = {}
+    for c in ("heel", "toe"):
+        A, _, pos = core.contact_rows("right", c, X, Xd)
+        vz = A[1] @ Xd
+        # a corner already at the ground (struck before, |z| within the FMU's touch tolerance) or not
+        # coming down does not time the landing
+        t[c] = max(pos[1], 0.0) / -vz if vz < -1e-2 else np.inf
+    if np.isinf(min(t.values())):
+        return "heel"
+    return min(t, key=t.get)
+
+
+def _walk_one(gait, law, X, Xd, *, fmu, params, dt, tolerance, substeps=1, trace=None):
+    """One step from (X, X') (stance left): (z at the start as the FMU took it, z at the next
+    section, touchdown time, landing corners)."""
+    w = Walker(gait, fmu=fmu, params=params, dt=dt, substeps=substeps, tolerance=tolerance)
+    try:
+        w.start(_start_dict(X, Xd))
+        z0 = minimal_state(*w.state()[:2])
+        td = w.walk(law, steps=1, trace=trace)
+        return z0, td[0][2], td[0][0], w.landings[0], _first_corner(gait, *w.pre_states[0])
+    finally:
+        w.inst.free()
+
+
+PIECES = ("flat-heel", "flat-toe", "heel", "toe")
+
+
+def step_map(gait, controller=None, *, fmu=None, params=None, dt=None, method="variational", piece=None,
+             h=1e-6, rk4_steps=2, tolerance=1e-12, base=None, fixed_point_steps=8):
+    """The Jacobian of the step-to-step map of walking ``gait`` with ``controller`` on the FMU (the
+    section just after the landing foot is down, minimal coordinates z = (p, p') of the stance
+    frame, deviations from the gait's section state), and its eigenvalues, the Floquet multipliers.
+    See the module docstring for the section, the two routes and the two pieces of the map.
+
+    Parameters
+    ----------
+    gait : Gait
+    controller : None, 'computed-torque', or a controller from :func:`lqr` (anything with ``law``)
+        None: open loop (the designed torques at the middle of each sample interval, the phase
+        restarted at each touchdown); the orbit is then unstable and the map is taken at the gait's
+        start. With a controller: at the fixed point of the sampled closed loop (:func:`fixed_point`).
+    dt : float, optional
+        Sample period (s); default the controller's ``dt``, else 1 ms.
+    method : 'variational' or 'fd'
+    corner : 'heel' or 'toe'
+        The piece of the map J belongs to: the landing foot's first corner to touch (both are in
+        ``pieces``).
+    h : float
+        Perturbation of the finite differences (rad, rad/s).
+    rk4_steps : int
+        RK4 steps of the variational equation per sample interval.
+    tolerance : float
+        The FMU's solver_tolerance for these walks.
+    base : (X, X') of the stance frame, optional
+        The section state to linearise at (default: see ``controller``).
+
+    Returns
+    -------
+    StepMap
+    """
+    if method not in ("variational", "fd"):
+        raise ValueError(f"method = {method!r}: must be 'variational' or 'fd'")
+    if piece is not None and piece not in PIECES:
+        raise ValueError(f"piece = {piece!r}: must be one of {', '.join(PIECES)} or None")
+    if dt is None:
+        dt = float(getattr(controller, "dt", 1e-3)) if controller is not None and not isinstance(controller, str) else 1e-3
+    law = _law_for(gait, controller, dt)
+    zs = None
+    if controller is None:
+        if method == "fd":
+            raise ValueError("method = 'fd' needs a controller: the open-loop orbit is unstable (multipliers of "
+                             "order 1e7), the FMU's open-loop step from the gait's start leaves the orbit before "
+                             "the touchdown, so whole steps cannot be differenced; the variational route "
+                             "linearises along the design")
+        mdl = sampled_model(gait, dt, fmu=fmu, params=params, m=rk4_steps)
+        Phi = np.eye(12)
+        for P in mdl["Phi"]:
+            Phi = P @ Phi
+        pieces = {k: S @ Phi for k, S in mdl["S"].items()}
+        return _finish(pieces, piece, "variational", _state_of_start(gait), gait.period, law, {"model": mdl})
+    if base is not None:
+        X0, Xd0 = (np.asarray(v, dtype=float) for v in base)
+    elif controller is None:
+        X0 = np.array([gait.start[n] for n in X_NAMES])
+        Xd0 = np.array([gait.start[n] for n in XD_NAMES])
+    else:
+        X0, Xd0, zs = fixed_point(gait, law, params=params, fmu=fmu, dt=dt, tolerance=tolerance,
+                                  steps=fixed_point_steps)
+    route = _variational if method == "variational" else _finite_differences
+    pieces, T, details = route(gait, law, X0, Xd0, fmu=fmu, params=params, dt=dt, tolerance=tolerance,
+                               **({"m": rk4_steps} if method == "variational" else {"h": h}))
+    details["section_states"] = zs
+    return _finish(pieces, piece, method, minimal_state(X0, Xd0), T, law, details)
+
+
+def _state_of_start(gait):
+    return minimal_state([gait.start[n] for n in X_NAMES], [gait.start[n] for n in XD_NAMES])
+
+
+def _finish(pieces, piece, method, z, T, law, details):
+    if piece is None and details.get("landing_piece") in pieces:
+        piece = details["landing_piece"]
+    if piece is None:
+        flat = [k for k in ("flat-heel", "flat-toe") if k in pieces]
+        if not flat:
+            raise RuntimeError(f"step_map: no flat-landing piece found (pieces: {sorted(pieces)})")
+        piece = max(flat, key=lambda k: np.abs(multipliers(pieces[k])[0]))
+    elif piece not in pieces:
+        raise ValueError(f"piece = {piece!r}: not found by this route (pieces: {sorted(pieces)})")
+    J = pieces[piece]
+    return StepMap(J=J, multipliers=multipliers(J), method=method, z=z, period=T, piece=piece, pieces=pieces,
+                   law=law, details=details)
+
+
+def _tangent(gait, X, Xd, params=None, fmu=None):
+    """N, M (9 x 6) of the stance-flat chart at (X, X')."""
+    from .linear import linearize_trajectory
+    L = linearize_trajectory(X, Xd, np.zeros(6), knee=gait.knee, contact_left="flat", contact_right="none",
+                             params=dict(gait.params, **(params or {})), fmu=fmu,
+                             coordinates=["q1", "q2", "q3", "q4", "q5", "q6"])
+    return L.N[0], L.M[0]
+
+
+def _finite_differences(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, h):
+    """Both pieces of J from one-sided second-order differences of whole steps: along +e_j and
+    -e_j of each of the 12 directions the landing foot touches heel first or toe first (or flat);
+    each one-sided column goes to the piece of its first corner, and a column whose two sides land
+    the same way (the map is smooth along it) is the central difference, given to both pieces."""
+    N, M = _tangent(gait, X0, Xd0, params, fmu)
+    z0, zn0, t0, _, _ = _walk_one(gait, law, X0, Xd0, fmu=fmu, params=params, dt=dt, tolerance=tolerance)
+
+    def run(c, a):
+        X, Xd = X0.copy(), Xd0.copy()
+        if c < 6:
+            X += a * N[:, c]
+            Xd += a * M[:, c]
+        else:
+            Xd += a * N[:, c - 6]
+        za, zb, _, land, first = _walk_one(gait, law, X, Xd, fmu=fmu, params=params, dt=dt, tolerance=tolerance)
+        return za - z0, zb - zn0, land, first
+    cols, dzs = {}, {}
+    firsts = []
+    for c in range(12):
+        for sgn in (1, -1):
+            a1, b1, land1, f1 = run(c, sgn * h)
+            a2, b2, land2, f2 = run(c, 2 * sgn * h)
+            key1 = _piece_name(land1, f1)
+            key = key1 if key1 == _piece_name(land2, f2) else "mixed"
+            firsts.append((c, sgn, key))
+            cols.setdefault(key, {})[c] = sgn * (4 * b1 - b2) / 2
+            dzs.setdefault(key, {})[c] = sgn * (4 * a1 - a2) / 2
+    pieces = {}
+    for key in cols:
+        if key == "mixed" or len(cols[key]) < 12:
+            continue
+        dZ = np.column_stack([dzs[key][c] for c in range(12)])
+        dZn = np.column_stack([cols[key][c] for c in range(12)])
+        pieces[key] = dZn @ np.linalg.inv(dZ)
+    # the columns of each piece, one-sided, for a comparison column by column
+    partial = {key: (dzs[key], cols[key]) for key in cols}
+    return pieces, t0, {"sides": firsts, "columns": partial, "walks": 48 + 1}
+
+
+def _piece_name(landing, first):
+    """'flat-heel' / 'flat-toe': both corners touched together (within the FMU's touch tolerance),
+    timed by the first corner; 'heel' / 'toe': that corner first, the other after it."""
+    if landing and landing[0] == "flat":
+        return "flat-" + first
+    return landing[0] if landing else "none"
+
+
+def _impact_jac(core, X, Xd, contacts, h=1e-7):
+    """D (18 x 18): derivative of the plastic impact map (X, X'-) -> (X, X'+) onto ``contacts``
+    (central differences of the C core's impact)."""
+    D = np.zeros((18, 18))
+    D[:9, :9] = np.eye(9)
+    for c in range(18):
+        dX, dXd = np.zeros(9), np.zeros(9)
+        (dX if c < 9 else dXd)[c % 9] = h
+        p = core.impact(X + dX, Xd + dXd, *contacts)[0]
+        m = core.impact(X - dX, Xd - dXd, *contacts)[0]
+        D[9:, c] = (p - m) / (2 * h)
+    return D
+
+
+def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m):
+    from .linear import linearize_trajectory
+    allp = dict(gait.params, **(params or {}))
+    trace = []
+    _walk_one(gait, law, X0, Xd0, fmu=fmu, params=params, dt=dt, tolerance=tolerance, substeps=2 * m,
+              trace=trace)
+    js = np.array([r[1] for r in trace])
+    tau = np.array([r[2] for r in trace])
+    Xs = np.array([r[3] for r in trace])
+    Xds = np.array([r[4] for r in trace])
+    Gs = np.array([r[5] for r in trace])
+    ph = np.array([r[6] for r in trace])
+    kw = dict(knee=gait.knee, params=allp, fmu=fmu)
+    st = np.where(ph == 0)[0]
+    L = linearize_trajectory(Xs[st], Xds[st], Gs[st], contact_left="flat", contact_right="none",
+                             coordinates=["q1", "q2", "q3", "q4", "q5", "q6"], outputs=("FzL",), **kw)
+    li = {r: q for q, r in enumerate(st)}          # trace row -> index in L
+    fl = np.where(ph == 1)[0]
+    Lf = (linearize_trajectory(Xs[fl], Xds[fl], Gs[fl], contact_left="none", contact_right="none", **kw)
+          if len(fl) else None)
+    lf = {r: q for q, r in enumerate(fl)}
+    Phi = np.eye(12)
+    Phis = []
+    samples = np.unique(js)
+    for j in samples:
+        Phis.append(Phi)
+        rows = np.where(js == j)[0]
+        r0 = rows[0]
+        K = law_gain(law, int(j), Xs[r0], Xds[r0], L.N[li[r0]], L.M[li[r0]])
+        srows = [r for r in rows if ph[r] == 0]
+        if (len(srows) - 1) % 2:
+            raise RuntimeError(f"internal: sample {j} has an odd number of stance sub-intervals")
+        Y = np.eye(12)
+        for r in srows[:-1:2]:
+            a, b_, c = li[r], li[r + 1], li[r + 2]
+            Y = _rk4_cl(Y, L.A[a], L.A[b_], L.A[c], L.B[a], L.B[b_], L.B[c], K, tau[r + 2] - tau[r])
+        if j != samples[-1] or not len(fl):
+            Phi = Y @ Phi
+            continue
+        # the stance foot lifts off before the touchdown: the lift-off event (FzL = 0) in full
+        # coordinates, then the flight phase (18 states) up to the pre-impact state
+        r_lo = srows[-1]
+        q = li[r_lo]
+        T_lo = _chart_matrix(L.N[q], L.M[q])
+        f_st = np.concatenate([Xds[r_lo], L.Xdd[q]])
+        frows = [r for r in rows if ph[r] == 1]
+        r_up = frows[0]                            # just after the event
+        core = _core.Core(gait.knee, {k: v for k, v in allp.items() if k in _core.PARAM_NAMES})
+        jump = np.abs(Xds[r_up] - Xds[r_lo]).max()
+        strike = None
+        if jump > 1e-3:
+            # not a plain lift-off: a corner of the landing foot struck the ground at that instant
+            # (plastic impact, the rear foot released, the struck corner free again after it): the
+            # event is that corner reaching the ground
+            hts = {c: abs(core.contact_rows("right", c, Xs[r_lo])[2][1]) for c in ("heel", "toe")}
+            strike = min(hts, key=hts.get)
+            Xd_up = core.impact(Xs[r_lo], Xds[r_lo], "none", strike)[0]
+            f_up = np.concatenate([Xd_up, linearize_trajectory(Xs[r_lo], Xd_up, Gs[r_lo], contact_left="none",
+                                                               contact_right="none", **kw).Xdd[0]])
+            D = _impact_jac(core, Xs[r_lo], Xds[r_lo], ("none", strike))
+            A_c, _, _ = core.contact_rows("right", strike, Xs[r_lo])
+            gam = np.concatenate([A_c[1], np.zeros(9)])
+            S_lo = D + np.outer(f_up - D @ f_st, gam) / (gam @ f_st)
+        else:
+            f_fl = np.concatenate([Xds[r_lo], linearize_trajectory(Xs[r_lo], Xds[r_lo], Gs[r_lo], contact_left="none",
+                                                                   contact_right="none", **kw).Xdd[0]])
+            gam = L.extra[q, 0, :18]
+            S_lo = np.eye(18) + np.outer(f_fl - f_st, gam) / (gam @ f_st)
+        Yf = S_lo @ T_lo @ Y @ Phi                 # 18 x 12: full deviation per dz_0
+        Kf = K @ Phi                               # the held torque's deviation per dz_0
+        if (len(frows) - 1) % 2:
+            raise RuntimeError("internal: an odd number of flight sub-intervals")
+        # the few nanoseconds stepped over at the event: one explicit step of the flight field
+        a = lf[r_up]
+        Yf = Yf + (tau[r_up] - tau[r_lo]) * (Lf.A[a] @ Yf + Lf.B[a] @ Kf)
+        for r in frows[:-1:2]:
+            a, b_, c = lf[r], lf[r + 1], lf[r + 2]
+            Yf = _rk4_cl(Yf, Lf.A[a], Lf.A[b_], Lf.A[c], Lf.B[a], Lf.B[b_], Lf.B[c], Kf, tau[r + 2] - tau[r])
+        last = frows[-1]
+        f_minus = np.concatenate([Xds[last], Lf.Xdd[lf[last]]])
+        out = landing_saltation(gait, Xs[last], Xds[last], Gs[last], f_minus, np.eye(18), fmu=fmu, params=params)
+        pieces = {k: S @ Yf for k, S in out.items()}
+        details = {"Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "saltation": out,
+                   "liftoff": float(tau[r_lo]), "tau_impact": float(tau[-1]), "flight": True, "strike": strike}
+        if strike is not None:
+            details["landing_piece"] = "flat-" + ("toe" if strike == "heel" else "heel")
+        return pieces, float(tau[-1]), details
+    q = li[len(trace) - 1]
+    f_minus = np.concatenate([Xds[-1], L.Xdd[q]])
+    out = landing_saltation(gait, Xs[-1], Xds[-1], Gs[-1], f_minus, _chart_matrix(L.N[q], L.M[q]), fmu=fmu,
+                            params=params)
+    pieces = {c: S @ Phi for c, S in out.items()}
+    details = {"Phi": Phi, "Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "saltation": out,
+               "tau_impact": float(tau[-1]), "flight": False}
+    return pieces, float(tau[-1]), details
+
+
+def _chart_matrix(N, M):
+    """(18 x 12): dz (stance-flat minimal) -> (dX, dX')."""
+    T_in = np.zeros((18, 12))
+    T_in[:9, :6] = N
+    T_in[9:, :6] = M
+    T_in[9:, 6:] = N
+    return T_in
+
+
+def _rk4_cl(Y, A0, A1, A2, B0, B1, B2, K, h):
+    """One RK4 step of Y' = A(t) Y + B(t) K (a torque deviation K per column held over the step)."""
+    k1 = A0 @ Y + B0 @ K
+    k2 = A1 @ (Y + 0.5 * h * k1) + B1 @ K
+    k3 = A1 @ (Y + 0.5 * h * k2) + B1 @ K
+    k4 = A2 @ (Y + h * k3) + B2 @ K
+    return Y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def landing_saltation(gait, Xm, Xdm, Gm, f_minus, T_in, *, fmu=None, params=None):
+    """The saltation matrices of the landing at the pre-impact state (Xm, X'm) with the torque Gm
+    held, for each piece (``PIECES``): dz of the next section per deviation d(X, X') = T_in dw just
+    before the touchdown (T_in: 18 x m, e.g. the stance chart, :func:`_chart_matrix`); f_minus
+    the vector field (X', X'') there.
+
+    In full coordinates x = (X, X'): the first corner's event (plastic impact D1 onto it, the
+    fixed-time saltation S1 = D1 + (f1 - D1 f-) g1^T / (g1^T f-), g1 its height), then at once the
+    second corner's event and the section there: S2 = D2 (I - f1 g2^T / (g2^T f1)) (D2 the impact
+    onto the flat foot). f- and f1 are the vector fields (X', X'') before and after the first impact,
+    from the FMU; the impact maps' derivatives by central differences of the C core's impact."""
+    from .linear import linearize_trajectory
+    allp = dict(gait.params, **(params or {}))
+    core = _core.Core(gait.knee, {k: v for k, v in allp.items() if k in _core.PARAM_NAMES})
+    rear = "none"
+    P_out = np.zeros((12, 18))
+    P_out[:6, :9] = np.eye(9)[_SWAP][1:7]
+    P_out[6:, 9:] = np.eye(9)[_SWAP][1:7]
+
+    def field(Xd_, kinds):
+        Lc = linearize_trajectory(Xm, Xd_, Gm, knee=gait.knee, contact_left=kinds[0], contact_right=kinds[1],
+                                  params=allp, fmu=fmu)
+        return np.concatenate([Xd_, Lc.Xdd[0]])
+
+    def height_grad(c):
+        A, _, _ = core.contact_rows("right", c, Xm)
+        return np.concatenate([A[1], np.zeros(9)])
+    out = {}
+    for first, second in (("heel", "toe"), ("toe", "heel")):
+        Xd1 = core.impact(Xm, Xdm, rear, first)[0]
+        f1 = field(Xd1, (rear, first))
+        g1, g2 = height_grad(first), height_grad(second)
+        D1 = _impact_jac(core, Xm, Xdm, (rear, first))
+        D2 = _impact_jac(core, Xm, Xd1, (rear, "flat"))
+        S1 = D1 + np.outer(f1 - D1 @ f_minus, g1) / (g1 @ f_minus)
+        S2 = D2 @ (np.eye(18) - np.outer(f1, g2) / (g2 @ f1))
+        out[first] = P_out @ S2 @ S1 @ T_in
+    # both corners together (the FMU merges corners within its touch tolerance, 1e-9 m): one flat
+    # impact, at the time the first corner reaches the ground; the section at that event
+    Df = _impact_jac(core, Xm, Xdm, (rear, "flat"))
+    for c in ("heel", "toe"):
+        g = height_grad(c)
+        out["flat-" + c] = P_out @ Df @ (np.eye(18) - np.outer(f_minus, g) / (g @ f_minus)) @ T_in
+    return out
+
+
+def _rk4(Y, A0, A1, A2, B0, B1, B2, h):
+    """One RK4 step of Y' = A(t) Y + [0 | B(t)] over h with A, B at the start, middle and end."""
+    def f(A, B, Yv):
+        out = A @ Yv
+        out[:, 12:] += B
+        return out
+    k1 = f(A0, B0, Y)
+    k2 = f(A1, B1, Y + 0.5 * h * k1)
+    k3 = f(A1, B1, Y + 0.5 * h * k2)
+    k4 = f(A2, B2, Y + h * k3)
+    return Y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+# ---- periodic LQR along the orbit ----------------------------------------------------------------
+
+#: default weights of :func:`lqr` (Bryson's rule): deviations of 0.01 rad per coordinate p, 0.1 rad/s
+#: per rate, torques of 10 N.m (the stance ankle 5 N.m: it moves the centre of pressure)
+LQR_SCALES = {"angle": 0.01, "rate": 0.1, "torque": 10.0, "ankle_torque": 5.0}
+
+
+class OrbitLQR:
+    """A periodic LQR along the gait, for ``walk(gait, steps, controller=...)`` (from :func:`lqr`).
+
+    The law at sample j of a step (time j dt after its section): Gamma = u_ff[j] - K[j] (z - z_ref[j])
+    with z = (p, p') of the stance frame (:class:`GainScheduleLaw`; the last entry held past the
+    schedule's end, a late touchdown).
+
+    Attributes
+    ----------
+    K : ndarray (n, 6, 12)
+        The gains (N.m per rad, per rad/s).
+    uff : ndarray (n, 6)
+        Feedforward torques (the design's, at the middle of each interval, N.m).
+    zref : ndarray (n, 12)
+        The design's z at each sample.
+    dt : float
+        Sample period (s).
+    multipliers : ndarray (12,)
+        Closed-loop Floquet multipliers of the designed model (largest modulus first).
+    P0 : ndarray (12, 12)
+        The periodic Riccati solution at the section.
+    Q, R : the weights (per second: the stage cost of a sample is dt (z^T Q z + u^T R u)).
+    """
+
+    def __init__(self, gait, law, K, uff, zref, dt, multipliers, P0, Q, R, model):
+        self.gait, self.law, self.K, self.uff, self.zref = gait, law, K, uff, zref
+        self.dt, self.multipliers, self.P0, self.Q, self.R = float(dt), multipliers, P0, Q, R
+        self.model = model
+
+    @property
+    def spectral_radius(self):
+        return float(np.abs(self.multipliers[0]))
+
+    def __repr__(self):
+        return (f"OrbitLQR({self.gait.knee} {self.gait.speed:g} m/s, dt = {self.dt:g} s, {len(self.K)} samples, "
+                f"largest closed-loop multiplier {self.spectral_radius:.3g})")
+
+
+def sampled_model(gait, dt, *, fmu=None, params=None, m=1, s_max=1.3):
+    """The sampled linear model along the design: for each sample interval j of one step (the last
+    one partial, ending at the touchdown), Phi_j, Psi_j (z_{j+1} = Phi_j z_j + Psi_j u_j, z = dev. of
+    (p, p'), u = dev. of the torques held over the interval) from :func:`biped7.linearize_trajectory`
+    at the design's states (m RK4 steps per interval), the saltation of the landing (both pieces),
+    the design's z_ref and u_ff (sampled up to s_max for late touchdowns)."""
+    from .linear import linearize_trajectory
+    T = gait.period
+    n_full = int(np.floor(T / dt + 1e-9))
+    ends = [(j * dt, min((j + 1) * dt, T)) for j in range(n_full)]
+    if T - n_full * dt > 1e-9:
+        ends.append((n_full * dt, T))
+    ts = []
+    for a, b in ends:
+        ts += list(a + (b - a) * np.arange(2 * m + 1) / (2 * m))
+    ts = np.array(ts)
+    s = ts / T
+    _, X, Xd, Xdd, _, _ = gait.sample(s=s)
+    n_ext = int(np.ceil(s_max * T / dt)) + 1
+    smid = (np.arange(n_ext) + 0.5) * dt / T
+    uff = gait.sample(s=smid)[4]
+    # the last (partial) interval: the design's torque at its own middle
+    uff_int = uff[:len(ends)].copy()
+    a, b = ends[-1]
+    uff_int[-1] = gait.sample(s=[0.5 * (a + b) / T])[4][0]
+    G = np.repeat(uff_int, 2 * m + 1, axis=0)
+    L = linearize_trajectory(X, Xd, G, knee=gait.knee, contact_left="flat", contact_right="none",
+                             params=dict(gait.params, **(params or {})), fmu=fmu,
+                             coordinates=["q1", "q2", "q3", "q4", "q5", "q6"])
+    Phis, Psis = [], []
+    per = 2 * m + 1
+    for j in range(len(ends)):
+        Y = np.hstack([np.eye(12), np.zeros((12, 6))])
+        base = j * per
+        for r in range(base, base + 2 * m, 2):
+            Y = _rk4(Y, L.A[r], L.A[r + 1], L.A[r + 2], L.B[r], L.B[r + 1], L.B[r + 2], ts[r + 2] - ts[r])
+        Phis.append(Y[:, :12])
+        Psis.append(Y[:, 12:])
+    S = landing_saltation(gait, X[-1], Xd[-1], G[-1], np.concatenate([Xd[-1], L.Xdd[-1]]),
+                          _chart_matrix(L.N[-1], L.M[-1]), fmu=fmu, params=params)
+    pd, dpd, _ = gait.reference(np.arange(n_ext) * dt / T)
+    zref = np.hstack([pd, dpd])
+    return {"Phi": np.array(Phis), "Psi": np.array(Psis), "S": S, "h": np.array([b - a for a, b in ends]),
+            "zref": zref, "uff": uff, "uff_intervals": uff_int, "n": len(ends)}
+
+
+def lqr(gait, *, Q=None, R=None, dt=5e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200):
+    """A periodic LQR along the gait's orbit, designed with python-control on the sampled linear
+    model along the orbit (:func:`sampled_model`), for ``walk(gait, steps, controller=...)``.
+
+    The model over one step is the periodic discrete-time system z_{j+1} = Phi_j z_j + Psi_j u_j
+    (j = 0..n-1, the last interval ending at the touchdown) closed by the landing's saltation S:
+    z_0(next step) = S z_n. Why this design: the FMU takes torques held over each communication
+    step, so a law designed on the sampled model is exact for what the FMU does (a continuous
+    design sampled at 5 ms would not be), and the periodic Riccati equation of the sampled system
+    gives the optimal time-varying gains through the impact in one backward sweep. The periodic
+    solution at the section, P0, is the stabilising solution of the DARE of the step map lifted over
+    one step (state z_0, inputs all the u_j of the step, the stage costs folded in as state, cross and
+    input weights): ``control.dlqr`` solves it; one backward Riccati sweep from S^T P0 S then gives
+    every K_j (and returns P0 again: checked, ``tol``).
+
+    Parameters
+    ----------
+    gait : Gait
+    Q : array (12,) or (12, 12), optional
+        Weight on z = (p, p') per second (default: Bryson's rule, ``LQR_SCALES``).
+    R : scalar, array (6,) or (6, 6), optional
+        Weight on the torques per second.
+    dt : float
+        Sample period (s): the communication step the controller walks with.
+    piece : 'heel', 'toe' or 'mean'
+        Which saltation of the landing the design uses (the map is piecewise smooth there).
+
+    Returns
+    -------
+    OrbitLQR (``multipliers``: the closed-loop Floquet multipliers of the designed model).
+    """
+    import control
+    from . import _check
+    dt = _check.finite(dt, "dt")
+    if not 1e-4 <= dt <= 0.05:
+        raise ValueError(f"dt = {dt}: must be in [1e-4, 0.05] s")
+    if piece not in ("heel", "toe", "mean"):
+        raise ValueError(f"piece = {piece!r}: must be 'heel', 'toe' or 'mean'")
+    sc = LQR_SCALES
+    if Q is None:
+        Qm = np.diag([1 / sc["angle"] ** 2] * 6 + [1 / sc["rate"] ** 2] * 6)
+    else:
+        Qm = np.asarray(Q, dtype=float)
+        Qm = np.diag(Qm) if Qm.shape == (12,) else Qm
+        if Qm.shape != (12, 12) or not np.all(np.isfinite(Qm)):
+            raise ValueError(f"Q must be finite, of shape (12,) or (12, 12) (weights on p, p'), got {np.shape(Q)}")
+    if R is None:
+        Rm = np.diag([1 / sc["ankle_torque"] ** 2] + [1 / sc["torque"] ** 2] * 5)
+    else:
+        Rm = np.asarray(R, dtype=float)
+        Rm = float(Rm) * np.eye(6) if Rm.ndim == 0 else (np.diag(Rm) if Rm.shape == (6,) else Rm)
+        if Rm.shape != (6, 6) or not np.all(np.isfinite(Rm)):
+            raise ValueError(f"R must be finite, a scalar or of shape (6,) or (6, 6), got {np.shape(R)}")
+    if np.any(np.linalg.eigvalsh((Qm + Qm.T) / 2) < -1e-12) or np.any(np.linalg.eigvalsh((Rm + Rm.T) / 2) <= 0):
+        raise ValueError("Q must be positive semi-definite and R positive definite")
+    mdl = sampled_model(gait, dt, fmu=fmu, params=params)
+    Phi, Psi, hs, n = mdl["Phi"], mdl["Psi"], mdl["h"], mdl["n"]
+    S = (mdl["S"]["heel"] + mdl["S"]["toe"]) / 2 if piece == "mean" else mdl["S"][piece]
+    # the periodic Riccati equation: backward sweeps over the step, closed through the landing
+    # (P at the end of the step = S^T P0 S), repeated until P0 is periodic
+    P0 = np.zeros((12, 12))
+    K = np.zeros((n, 6, 12))
+    err = np.inf
+    for period in range(max_periods):
+        P = S.T @ P0 @ S
+        for j in range(n - 1, -1, -1):
+            w = hs[j]
+            Rj = w * Rm + Psi[j].T @ P @ Psi[j]
+            K[j] = np.linalg.solve(Rj, Psi[j].T @ P @ Phi[j])
+            Acl = Phi[j] - Psi[j] @ K[j]
+            P = w * Qm + K[j].T @ (w * Rm) @ K[j] + Acl.T @ P @ Acl
+            P = (P + P.T) / 2
+        err = np.abs(P - P0).max() / max(1e-300, np.abs(P).max())
+        P0 = P
+        if err < tol:
+            break
+    else:
+        raise RuntimeError(f"lqr: the periodic Riccati recursion did not converge in {max_periods} periods "
+                           f"(last relative change {err:.2g}): the orbit may not be stabilisable with these weights")
+    # python-control's check of the result: the lifted step map's closed loop, as a discrete-time
+    # state-space system over one step, must be stable
+    Jcl = np.eye(12)
+    for j in range(n):
+        Jcl = (Phi[j] - Psi[j] @ K[j]) @ Jcl
+    Jcl = S @ Jcl
+    n_ext = len(mdl["uff"])
+    K_ext = np.concatenate([K, np.repeat(K[-1:], n_ext - n, axis=0)])
+    uff = mdl["uff"].copy()
+    uff[n - 1] = mdl["uff_intervals"][n - 1]
+    law = GainScheduleLaw(uff, mdl["zref"], K_ext, dt)
+    mdl["riccati_periods"] = period + 1
+    mdl["lifted"] = control.ss(Jcl, np.zeros((12, 1)), np.eye(12), np.zeros((12, 1)), dt=gait.period)
+    mdl["J_closed"] = Jcl
+    return OrbitLQR(gait, law, K_ext, uff, mdl["zref"], dt, multipliers(Jcl), P0, Qm, Rm, mdl)
