@@ -12,9 +12,25 @@ from biped7 import orbit
 from orbit_support import ci_gait  # noqa: F401  (session fixture)
 
 
+#: moderate weights (0.01 rad, 0.1 rad/s, 5 / 10 N.m): a closed loop whose largest multiplier (~0.02)
+#: stands clear of the next (~0.007), so the measured step-error ratio converges to it within a few
+#: steps, and the finite differences resolve it well
+Q_MODERATE = np.array([1 / 0.01 ** 2] * 6 + [1 / 0.1 ** 2] * 6)
+R_MODERATE = np.array([1 / 5.0 ** 2] + [1 / 10.0 ** 2] * 5)
+
+
 @pytest.fixture(scope="module")
 def ctrl(ci_gait):
-    return orbit.lqr(ci_gait)
+    return orbit.lqr(ci_gait, Q=Q_MODERATE, R=R_MODERATE)
+
+
+def test_default_lqr_walks_with_the_trunk_mass_20_percent_off(ci_gait):
+    c = orbit.lqr(ci_gait)
+    assert abs(c.multipliers[0]) < 0.5
+    for f in (0.8, 1.2):
+        r = G.walk(ci_gait, 4, controller=c, params={"m3": f * ci_gait.params["m3"]}, progress=False)
+        se = G.step_errors(r, ci_gait)
+        assert len(se) == 4 and se[-1, 1] < 1e-2
 
 
 @pytest.fixture(scope="module")

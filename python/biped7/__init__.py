@@ -24,6 +24,7 @@ from .linear import (LQRController, Linearization, TrajectoryLinearization, cont
                      linearization, linearize, lqr, minimal_basis, uncontrollable_modes)
 from .simulation import EVENT_DTYPE, SimulationResult, events_from_log, outputs_at_start, simulate
 from . import gait  # noqa: E402  (minimum-torque gaits and walking: biped7.gait)
+from . import orbit  # noqa: E402  (walking as a periodic orbit: step map, multipliers, periodic LQR)
 
 __all__ = ["simulate", "equilibrium_torques", "linearize", "linearize_trajectory", "TrajectoryLinearization", "lqr", "SimulationError", "InvalidSetupError", "LQRController",
            "Linearization", "linearization", "minimal_basis", "contact_jacobian", "mass_matrix", "default_weights",

@@ -106,6 +106,7 @@ class Walker:
         ints = inst._out_int
         self.i_mode = (ints.index("mode_left"), ints.index("mode_right"))
         self.i_count = ints.index("event_count")
+        self._bind_fast_state()
         fns = inst.fmu._functions
         self._c_get_state, self._c_set_state = fns["fmi2GetFMUstate"], fns["fmi2SetFMUstate"]
         self._state = ctypes.c_void_p()
@@ -134,6 +135,28 @@ class Walker:
         r = self.inst.real_outputs()
         b, i = self.inst.other_outputs()
         return r[self.ix], r[self.ixd], (int(i[self.i_mode[0]]), int(i[self.i_mode[1]])), r, b, i
+
+    def _bind_fast_state(self):
+        """Reading only the 18 states and 3 integers (modes, event count) per sample: two FMI calls
+        into reused buffers (the full read of ~130 outputs is for recorded runs)."""
+        from ctypes import POINTER, c_double, c_int, c_uint
+        inst, info = self.inst, self.info
+        self._vr18 = (c_uint * 18)(*[info.vr(n) for n in X_NAMES + XD_NAMES])
+        self._vr3 = (c_uint * 3)(*[info.vr(n) for n in ("mode_left", "mode_right", "event_count")])
+        self._b18 = np.zeros(18)
+        self._b3 = np.zeros(3, dtype=np.int32)
+        self._p18 = self._b18.ctypes.data_as(POINTER(c_double))
+        self._p3 = self._b3.ctypes.data_as(POINTER(c_int))
+
+    def fast_state(self):
+        """(X, X', modes, (None, None, [mode_left, mode_right, event_count])) from the light read."""
+        inst = self.inst
+        comp = inst.fmu.component
+        mark = len(inst.log)
+        inst._check_status("fmi2GetReal", inst._c_get_real(comp, self._vr18, 18, self._p18), mark)
+        inst._check_status("fmi2GetInteger", inst._c_get_int(comp, self._vr3, 3, self._p3), mark)
+        b18, b3 = self._b18, self._b3
+        return b18[:9].copy(), b18[9:].copy(), (int(b3[0]), int(b3[1])), None, None, b3
 
     @staticmethod
     def _event_time(log, foot, what, ta, tb):
@@ -175,14 +198,16 @@ class Walker:
         start_step = getattr(law, "start_step", None)
         if start_step:
             start_step()
-        X, Xd, modes, r, b, i = self.state()
-        n_events = int(i[self.i_count])
+        read = self.state if (record is not None or trace is not None) else self.fast_state
+        ic = self.i_count if read == self.state else 2
+        X, Xd, modes, r, b, i = read()
+        n_events = int(i[ic])
         while True:
             if push is not None and self.t >= push[0] - 1e-12:
                 X, Xd, modes = self._push(X, Xd, modes, push[1])
                 push = None
-                r = inst.real_outputs()
-                b, i = inst.other_outputs()
+                X, Xd, modes, r, b, i = read()
+                n_events = int(i[ic])
             if stance == "left":
                 G = law(j, X, Xd, modes)
             else:
@@ -208,11 +233,11 @@ class Walker:
                 if trace is not None:
                     Xs, Xds = self.state()[:2]
                     trace.append((step_no, j, self.t - t_sec, Xs, Xds, G.copy(), 0))
-            X, Xd, modes, r, b, i = self.state()
+            X, Xd, modes, r, b, i = read()
             swing = 1 if stance == "left" else 0
             t_td = None
-            if i[self.i_count] != n_events:
-                n_events = int(i[self.i_count])
+            if i[ic] != n_events:
+                n_events = int(i[ic])
                 if self.t - t_sec > 0.3 * T:
                     t_td = self._touchdown_time(mark, "right" if stance == "left" else "left", t0)
             if t_td is not None:
@@ -258,9 +283,9 @@ class Walker:
                 if t_again is not None:
                     t_td = t_again          # the time the FMU located in the step it kept
                 self._land_flat(swing, G)
-                n_events = int(self.state()[5][self.i_count])
                 self.landings.append(self._landing_corners(mark, foot))
-                X, Xd, modes, r, b, i = self.state()
+                X, Xd, modes, r, b, i = read()
+                n_events = int(i[ic])
                 if not keep_log:
                     inst.log.clear()
                 stance = foot
@@ -286,11 +311,14 @@ class Walker:
         return touchdowns
 
     def _land_flat(self, swing, G, limit=0.05):
-        """After the first corner of the landing foot touched: step on (same torques) until its second
-        corner touches too, to just after that (the foot flat), or for at most ``limit`` s."""
+        """After the first corner of the landing foot touched: step on with the same torques until
+        its second corner touches too, to just after that (the foot flat: the section), for at most
+        ``limit`` s (then the new step begins on that corner). The laws are designed for the flat
+        stance; starting them on a foot still rolling down is worse than holding the torques for
+        the few milliseconds of the roll."""
         inst = self.inst
         t_start = self.t
-        for _ in range(100):
+        for _ in range(int(limit / self.dt) + 1):
             if self.state()[2][swing] in (0, 1) or self.t - t_start > limit:
                 return
             self._save()
@@ -298,13 +326,11 @@ class Walker:
             inst.do_step(self.t, self.dt)
             foot = "right" if swing == 1 else "left"
             t_flat = self._touchdown_time(mark, foot, self.t)
-            if t_flat is None:
+            if t_flat is None or self.state()[2][swing] != 1:
                 self.t += self.dt   # not flat yet: keep this step
                 continue
             del inst.log[mark:]
             self._restore()
-            if t_flat is None:
-                t_flat = self.t + self.dt - SECTION_DELAY
             inst.do_step(self.t, t_flat + SECTION_DELAY - self.t)
             self.t = t_flat + SECTION_DELAY
             return
@@ -848,9 +874,11 @@ def _rk4(Y, A0, A1, A2, B0, B1, B2, h):
 
 # ---- periodic LQR along the orbit ----------------------------------------------------------------
 
-#: default weights of :func:`lqr` (Bryson's rule): deviations of 0.01 rad per coordinate p, 0.1 rad/s
-#: per rate, torques of 10 N.m (the stance ankle 5 N.m: it moves the centre of pressure)
-LQR_SCALES = {"angle": 0.01, "rate": 0.1, "torque": 10.0, "ankle_torque": 5.0}
+#: default weights of :func:`lqr` (Bryson's rule): deviations of 1 mrad per coordinate p, 0.03 rad/s per
+#: rate, torques of 10 N.m (the stance ankle 5 N.m: it moves the centre of pressure). Stiff enough
+#: that the swing foot still lands flat with the trunk mass 20 % off the model (softer weights,
+#: e.g. 0.01 rad / 0.1 rad/s, give multipliers ~0.02-0.04 but the landing fails with that model error)
+LQR_SCALES = {"angle": 0.001, "rate": 0.03, "torque": 10.0, "ankle_torque": 5.0}
 
 
 class OrbitLQR:

@@ -1,0 +1,153 @@
+"""Walking as a periodic orbit: the computed-torque controller against the periodic LQR of
+biped7.orbit on the same gaits (CK and RK knees, 0.3 and 0.5 m/s), on the FMU with contact_auto.
+
+For each gait and controller: the Floquet multipliers of the closed loop (the step-to-step map's
+Jacobian from finite differences of whole steps walked on the FMU, biped7.orbit.step_map), the
+decay of the step error after a 1e-3 rad trunk-angle perturbation, the largest mid-step trunk push
+(dq6, rad/s, both directions, found by bisection) the robot walks through for 20 steps, and
+walking 50 steps with the trunk mass +-20 % in the FMU (the controller's model unchanged).
+Writes walk_orbit_table.md and walk_orbit.png (multipliers in the unit circle, push envelope) to
+--out (default out/).
+
+Run: .venv/bin/python examples/walk_orbit.py [--quick] [--out DIR]
+     --quick: one gait (CK, 0.4 m/s), the LQR only with short walks (a few seconds after the gait)
+"""
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from biped7 import gait as G
+from biped7 import orbit
+from biped7.errors import SimulationError
+
+
+def make_gait(knee, v, out):
+    path = out / f"gait_{knee}_{v}.npz"
+    if path.exists():
+        return G.load(path)
+    try:
+        g = G.optimize(knee, v, degree=4, starts=[0.3], n_grid=21)
+    except TypeError:                 # an optimiser without these options
+        g = G.optimize(knee, v)
+    g.save(path)
+    return g
+
+
+def controllers(g, quick):
+    out = {"LQR": orbit.lqr(g)}
+    if not quick:
+        out["computed torque"] = "computed-torque"
+    return out
+
+
+def walks_through(g, c, steps, **kw):
+    """(walked all the steps and came back to the orbit, the step errors (rad))."""
+    try:
+        r = G.walk(g, steps, controller=None if c == "computed-torque" else c, progress=False, **kw)
+    except (SimulationError, orbit.WalkStopped, RuntimeError):
+        return False, np.array([])
+    se = G.step_errors(r, g)[:, 1]
+    return len(se) >= steps and se[-1] < 1e-2, se
+
+
+def push_limit(g, c, steps, sign, iters):
+    """Largest |dq6| push (rad/s) at mid-step 3 walked through for ``steps`` steps (bisection)."""
+    lo, hi = 0.0, 4.0
+    tp = 2.5 * g.period
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        ok, _ = walks_through(g, c, steps, push=(tp, {"dq6": sign * mid}))
+        lo, hi = (mid, hi) if ok else (lo, mid)
+    return lo
+
+
+def study(g, name, c, quick):
+    t0 = time.time()
+    res = {}
+    sm = orbit.step_map(g, c, method="fd", dt=None if c == "computed-torque" else c.dt)
+    res["multipliers"] = sm.multipliers
+    n_decay = 4 if quick else 8
+    _, se = walks_through(g, c, n_decay, start={"q6": g.start["q6"] + 1e-3})
+    res["decay"] = se
+    steps_push = 3 if quick else 20
+    iters = 2 if quick else 6
+    res["push"] = (push_limit(g, c, steps_push, +1, iters), push_limit(g, c, steps_push, -1, iters))
+    n_mass = 3 if quick else 50
+    res["mass"] = {f: walks_through(g, c, n_mass, params={"m3": f * g.params["m3"]}) for f in (0.8, 1.2)}
+    res["seconds"] = time.time() - t0
+    return res
+
+
+def plot(results, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax1.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
+    ax1.plot(0.5 * np.cos(th), 0.5 * np.sin(th), "k:", lw=0.8, label="|lambda| = 0.5")
+    markers = {"LQR": "o", "computed torque": "x"}
+    labels, lqr_push, ct_push = [], [], []
+    for (gname, cname), r in results.items():
+        lam = r["multipliers"]
+        ax1.plot(lam.real, lam.imag, markers[cname], ms=7, mfc="none", label=f"{gname} {cname}")
+    ax1.set_aspect("equal")
+    ax1.set_xlim(-1.1, 1.1)
+    ax1.set_ylim(-1.1, 1.1)
+    ax1.set_xlabel("Re lambda")
+    ax1.set_ylabel("Im lambda")
+    ax1.set_title("Floquet multipliers of the closed loop (FMU, finite differences)")
+    ax1.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.0, 0.0))
+    gaits = sorted({g for g, _ in results})
+    x = np.arange(len(gaits))
+    for k, cname in enumerate(("computed torque", "LQR")):
+        fwd = [results.get((g, cname), {}).get("push", (np.nan, np.nan))[0] for g in gaits]
+        back = [results.get((g, cname), {}).get("push", (np.nan, np.nan))[1] for g in gaits]
+        ax2.bar(x + (k - 0.5) * 0.38, fwd, 0.36, label=f"{cname}, dq6 > 0")
+        ax2.bar(x + (k - 0.5) * 0.38, [-b for b in back], 0.36, alpha=0.6, label=f"{cname}, dq6 < 0")
+    ax2.axhline(0, color="k", lw=0.8)
+    ax2.set_xticks(x)
+    ax2.set_xticklabels(gaits)
+    ax2.set_ylabel("largest mid-step trunk push walked through (dq6, rad/s)")
+    ax2.set_title("push envelope (20 steps after the push)")
+    ax2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one gait, the LQR only, short walks")
+    ap.add_argument("--out", default="out", help="output folder")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cases = [("CK", 0.4)] if args.quick else [("CK", 0.3), ("CK", 0.5), ("RK", 0.3), ("RK", 0.5)]
+    results = {}
+    rows = ["| gait | controller | largest multiplier | step error after 1e-3 rad (steps 1, 2, 4, last) | "
+            "largest dq6 push walked through, + / - (rad/s) | trunk mass -20 % / +20 % (50 steps; last step error) |",
+            "|---|---|---|---|---|---|"]
+    for knee, v in cases:
+        g = make_gait(knee, v, out)
+        gname = f"{knee} {v} m/s"
+        for cname, c in controllers(g, args.quick).items():
+            r = study(g, gname, c, args.quick)
+            results[gname, cname] = r
+            se = r["decay"]
+            pick = ", ".join(f"{se[i]:.1e}" for i in (0, 1, 3, len(se) - 1) if i < len(se)) if len(se) else "fell"
+            mass = " / ".join((f"walks, {s[-1]:.1e}" if ok else "falls") for ok, s in r["mass"].values())
+            rows.append(f"| {gname} | {cname} | {abs(r['multipliers'][0]):.3g} | {pick} | "
+                        f"{r['push'][0]:.2f} / {r['push'][1]:.2f} | {mass} |")
+            print(rows[-1], f"[{r['seconds']:.0f} s]", flush=True)
+    table = "\n".join(rows)
+    (out / "walk_orbit_table.md").write_text(table + "\n")
+    print(table)
+    print(plot(results, out / "walk_orbit.png"))
+
+
+if __name__ == "__main__":
+    main()
