@@ -52,6 +52,23 @@ def walks_through(g, c, steps, **kw):
     return len(se) >= steps and se[-1] < 1e-2, se
 
 
+def decay(g, c, steps):
+    """|z_k - z*| (max norm, rad and rad/s) at the section of each step after a 1e-3 rad trunk-angle
+    perturbation of the orbit's section state z* (the sampled closed loop's fixed point)."""
+    law = orbit.ComputedTorqueLaw(g, 1e-3) if c == "computed-torque" else c.law
+    dt = 1e-3 if c == "computed-torque" else c.dt
+    X, Xd, zs = orbit.fixed_point(g, law, dt=dt, steps=6, tolerance=None)
+    w = orbit.Walker(g, dt=dt)
+    st = orbit._start_dict(X, Xd)
+    st["q6"] += 1e-3
+    w.start(st)
+    try:
+        td = w.walk(law, steps=steps, keep_log=False)
+    except (SimulationError, orbit.WalkStopped):
+        return np.array([])
+    return np.array([np.abs(z - zs[-1]).max() for _, _, z in td])
+
+
 def push_limit(g, c, steps, sign, iters):
     """Largest |dq6| push (rad/s) at mid-step 3 walked through for ``steps`` steps (bisection)."""
     lo, hi = 0.0, 4.0
@@ -69,8 +86,7 @@ def study(g, name, c, quick):
     sm = orbit.step_map(g, c, method="fd", dt=None if c == "computed-torque" else c.dt)
     res["multipliers"] = sm.multipliers
     n_decay = 4 if quick else 8
-    _, se = walks_through(g, c, n_decay, start={"q6": g.start["q6"] + 1e-3})
-    res["decay"] = se
+    res["decay"] = decay(g, c, n_decay)
     steps_push = 3 if quick else 20
     iters = 2 if quick else 6
     res["push"] = (push_limit(g, c, steps_push, +1, iters), push_limit(g, c, steps_push, -1, iters))
@@ -128,7 +144,7 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     cases = [("CK", 0.4)] if args.quick else [("CK", 0.3), ("CK", 0.5), ("RK", 0.3), ("RK", 0.5)]
     results = {}
-    rows = ["| gait | controller | largest multiplier | step error after 1e-3 rad (steps 1, 2, 4, last) | "
+    rows = ["| gait | controller | largest multiplier | distance to the orbit after 1e-3 rad on q6 (steps 1, 2, 4, last) | "
             "largest dq6 push walked through, + / - (rad/s) | trunk mass -20 % / +20 % (50 steps; last step error) |",
             "|---|---|---|---|---|---|"]
     for knee, v in cases:

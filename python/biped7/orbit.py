@@ -616,10 +616,13 @@ def _finish(pieces, piece, method, z, T, law, details):
     if piece is None and details.get("landing_piece") in pieces:
         piece = details["landing_piece"]
     if piece is None:
-        flat = [k for k in ("flat-heel", "flat-toe") if k in pieces]
-        if not flat:
-            raise RuntimeError(f"step_map: no flat-landing piece found (pieces: {sorted(pieces)})")
-        piece = max(flat, key=lambda k: np.abs(multipliers(pieces[k])[0]))
+        if not pieces:
+            raise RuntimeError("step_map: no piece of the map found (every finite-difference column mixed "
+                               "landings: a smaller h?)")
+        # the flat landing (both corners within the FMU's touch tolerance) if found, else the
+        # sequence found; of two candidates the less stable one
+        cand = [k for k in ("flat-heel", "flat-toe") if k in pieces] or list(pieces)
+        piece = max(cand, key=lambda k: np.abs(multipliers(pieces[k])[0]))
     elif piece not in pieces:
         raise ValueError(f"piece = {piece!r}: not found by this route (pieces: {sorted(pieces)})")
     J = pieces[piece]
