@@ -13,8 +13,10 @@ For each knee (gait CK / RK at --speed, optimised at the CI size unless --gait-d
   of z between consecutive steps; no fall, every landing flat, xH at the end (~300 m);
 - the controller's own work per sample (the law called on recorded states, us), against the
   FMU's fmi2DoStep per sample measured in the walk;
-- peers: the FMU alone replaying the walk's torques as a table for 100 steps (the floor: no law,
-  no restart at touchdowns), and the computed-torque controller (1 ms samples) for 5 steps.
+- the peer: the computed-torque controller (1 ms samples, its law in Python) for 5 steps.
+
+Under load (other jobs on the machine) the wall times are not the program's: the CPU time of the
+process and its real-time factor are reported beside them.
 
     .venv/bin/python benchmarks/bench_walk.py [--steps 1000] [--speed 0.4] [--gait-dir DIR]
 """
@@ -89,18 +91,6 @@ def bench_knee(knee, speed, steps, gait_dir):
                 loop_us=(wall - fmu_time[0]) / n_samples * 1e6, landings=landings, gait=g, ctrl=c)
 
 
-def peer_table(g, c, steps=100):
-    """The FMU alone: the LQR walk's torques of 100 steps replayed as a table by biped7.simulate."""
-    import biped7
-    r = G.walk(g, steps, controller=c, progress=False)
-    gam = np.column_stack([r["time"]] + [r[f"Gamma{i}"] for i in range(1, 7)])
-    stop = float(r["time"][-1])
-    a = time.perf_counter()
-    biped7.simulate(stop, knee=g.knee, contact_left="flat", contact_right="none", start=g.start, params=g.params,
-                    torques=gam, step=c.dt, contact_auto=True, progress=False)
-    return stop / (time.perf_counter() - a)
-
-
 def peer_ct(g, steps=5):
     a = time.perf_counter()
     r = G.walk(g, steps, progress=False)
@@ -118,24 +108,23 @@ def main():
     rows = []
     for knee in args.knees.split(","):
         b = bench_knee(knee, args.speed, args.steps, args.gait_dir)
-        b["peer_table"] = peer_table(b["gait"], b["ctrl"])
         b["peer_ct"] = peer_ct(b["gait"])
         rows.append(b)
         print(f"{knee}: {b['steps']} steps, {b['walked']:.1f} s walked in {b['wall']:.1f} s wall ({b['rt']:.1f}x real "
               f"time; CPU {b['cpu']:.1f} s, {b['rt_cpu']:.1f}x), memory {b['mem']} MB, xH {b['xH']:.1f} m, "
               f"step error <= {b['err']:.2g} (largest change {b['dz']:.2g}), landings {b['landings']}", flush=True)
     print()
-    print("| knee | steps | walked (s) | wall (s) | x real time | CPU x real time | FMU alone, same torques "
-          "(x real time) | computed torque, 1 ms (x real time) | law per sample (us) | fmi2DoStep per sample "
+    print("| knee | steps | walked (s) | wall (s) | x real time | CPU x real time | computed torque, 1 ms "
+          "(x real time) | law per sample (us) | fmi2DoStep per sample "
           "(us) | rest of the loop (us) | RSS after 100 / all steps (MB) | xH end (m) | section error (rad, rad/s) "
           "| largest multiplier (design) |")
-    print("|" + "---|" * 15)
+    print("|" + "---|" * 14)
     for b in rows:
         m = b["mem"]
         print(f"| {b['knee']} | {b['steps']} | {b['walked']:.1f} | {b['wall']:.1f} | {b['rt']:.1f} | {b['rt_cpu']:.1f} | "
-              f"{b['peer_table']:.1f} | {b['peer_ct']:.2f} | {b['law_us']:.1f} | {b['fmu_us']:.0f} | {b['loop_us']:.0f} | "
+              f"{b['peer_ct']:.2f} | {b['law_us']:.1f} | {b['fmu_us']:.0f} | {b['loop_us']:.0f} | "
               f"{m.get(100, float('nan')):.0f} / {m.get(b['steps'], float('nan')):.0f} | {b['xH']:.0f} | {b['err']:.1e} | "
-              f"{b['mult']:.3f} |")
+              f"{b['mult']:.2g} |")
     print(f"\nmax RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 

@@ -88,10 +88,13 @@ def study(g, name, c, quick):
     n_decay = 4 if quick else 8
     res["decay"] = decay(g, c, n_decay)
     steps_push = 3 if quick else 20
-    iters = 2 if quick else 6
+    iters = 2 if quick else 5
     res["push"] = (push_limit(g, c, steps_push, +1, iters), push_limit(g, c, steps_push, -1, iters))
     n_mass = 3 if quick else 50
-    res["mass"] = {f: walks_through(g, c, n_mass, params={"m3": f * g.params["m3"]}) for f in (0.8, 1.2)}
+    res["mass"] = []
+    for f in (0.8, 1.2):
+        ok, se = walks_through(g, c, n_mass, params={"m3": f * g.params["m3"]})
+        res["mass"].append((bool(ok), float(se[-1]) if len(se) else float("nan")))
     res["seconds"] = time.time() - t0
     return res
 
@@ -139,30 +142,70 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one gait, the LQR only, short walks")
     ap.add_argument("--out", default="out", help="output folder")
+    ap.add_argument("--cases", default=None, help="e.g. CK:0.3,RK:0.5 (default: CK and RK at 0.3 and 0.5 m/s)")
+    ap.add_argument("--plot-only", action="store_true", help="the table and picture from the saved results in --out")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.plot_only:
+        return finish(load_results(out), out)
     cases = [("CK", 0.4)] if args.quick else [("CK", 0.3), ("CK", 0.5), ("RK", 0.3), ("RK", 0.5)]
+    if args.cases:
+        cases = [(c.split(":")[0], float(c.split(":")[1])) for c in args.cases.split(",")]
     results = {}
-    rows = ["| gait | controller | largest multiplier | distance to the orbit after 1e-3 rad on q6 (steps 1, 2, 4, last) | "
-            "largest dq6 push walked through, + / - (rad/s) | trunk mass -20 % / +20 % (50 steps; last step error) |",
-            "|---|---|---|---|---|---|"]
     for knee, v in cases:
         g = make_gait(knee, v, out)
         gname = f"{knee} {v} m/s"
         for cname, c in controllers(g, args.quick).items():
             r = study(g, gname, c, args.quick)
             results[gname, cname] = r
-            se = r["decay"]
-            pick = ", ".join(f"{se[i]:.1e}" for i in (0, 1, 3, len(se) - 1) if i < len(se)) if len(se) else "fell"
-            mass = " / ".join((f"walks, {s[-1]:.1e}" if ok else "falls") for ok, s in r["mass"].values())
-            rows.append(f"| {gname} | {cname} | {abs(r['multipliers'][0]):.3g} | {pick} | "
-                        f"{r['push'][0]:.2f} / {r['push'][1]:.2f} | {mass} |")
-            print(rows[-1], f"[{r['seconds']:.0f} s]", flush=True)
+            save_result(out, gname, cname, r)
+            print(row(gname, cname, r), f"[{r['seconds']:.0f} s]", flush=True)
+    finish(load_results(out) if args.cases else results, out)
+
+
+def row(gname, cname, r):
+    se = r["decay"]
+    pick = ", ".join(f"{se[i]:.1e}" for i in (0, 1, 3, len(se) - 1) if i < len(se)) if len(se) else "fell"
+    mass = " / ".join((f"walks, {m[1]:.1e}" if m[0] else "falls") for m in r["mass"])
+    return (f"| {gname} | {cname} | {abs(r['multipliers'][0]):.3g} | {pick} | "
+            f"{r['push'][0]:.2f} / {r['push'][1]:.2f} | {mass} |")
+
+
+def save_result(out, gname, cname, r):
+    import json
+    d = {"gait": gname, "controller": cname, "multipliers": [[float(v.real), float(v.imag)] for v in r["multipliers"]],
+         "decay": [float(v) for v in r["decay"]], "push": list(map(float, r["push"])),
+         "mass": [list(m) for m in r["mass"]],
+         "seconds": r["seconds"]}
+    name = f"walk_orbit_{gname.replace(' ', '_').replace('/', '')}_{cname.replace(' ', '_')}.json"
+    (out / name).write_text(json.dumps(d))
+
+
+def load_results(out):
+    import json
+    res = {}
+    for f in sorted(out.glob("walk_orbit_*.json")):
+        d = json.loads(f.read_text())
+        res[d["gait"], d["controller"]] = {"multipliers": np.array([complex(a, b) for a, b in d["multipliers"]]),
+                                           "decay": np.array(d["decay"]), "push": tuple(d["push"]),
+                                           "mass": [tuple(m) for m in d["mass"]], "seconds": d["seconds"]}
+    return res
+
+
+def finish(results, out):
+    rows = ["| gait | controller | largest multiplier | distance to the orbit after 1e-3 rad on q6 (steps 1, 2, 4, last) | "
+            "largest dq6 push walked through, + / - (rad/s) | trunk mass -20 % / +20 % (last step error, rad) |",
+            "|---|---|---|---|---|---|"]
+    for (gname, cname), r in sorted(results.items()):
+        rows.append(row(gname, cname, r))
     table = "\n".join(rows)
     (out / "walk_orbit_table.md").write_text(table + "\n")
     print(table)
     print(plot(results, out / "walk_orbit.png"))
+
+
+
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ def test_lqr_designed_multipliers_inside_half(ctrl):
     lam = np.abs(ctrl.multipliers)
     assert lam[0] < 0.5
     assert np.all(np.diff(lam) <= 1e-15)            # largest modulus first
-    assert ctrl.K.shape[1:] == (6, 12) and ctrl.dt == 5e-3
+    assert ctrl.K.shape[1:] == (6, 12) and ctrl.dt == 2e-3
 
 
 def test_step_map_routes_agree(maps):

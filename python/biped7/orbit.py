@@ -23,19 +23,22 @@ forced by that offset at every step).
   torques held over dt), the model is linearised at every recorded state with the torque held
   there (:func:`biped7.linearize_trajectory`: the FMU's exact directional derivatives), the
   variational equation is integrated with m RK4 steps per sample interval (the feedback closed
-  with the law's own derivative at each sample: -K_j for the LQR), and at the touchdown the
-  saltation matrix of the event (plastic impact map, its derivative by central differences of the C
-  core's impact; the event time's sensitivity from the landing corner's height) maps the
-  pre-impact deviation onto the section of the next step.
-- ``'fd'``: central differences of whole steps walked on the FMU with contact_auto, the FMU's
-  integrator at a tight tolerance; perturbations along the tangent directions of the contacts,
-  the realised (projected) start states read back and regressed on.
+  with the law's own derivative at each sample: -K_j for the LQR), and the events of the landing
+  are crossed with their saltation matrices S = D + (f+ - D f-) g^T / (g^T f-) (D the plastic
+  impact's derivative, by central differences of the C core's impact; f the FMU's vector fields;
+  g the event function), the section being the last one: D (I - f- g^T / (g^T f-)).
+- ``'fd'``: one-sided second-order differences of whole steps walked on the FMU with contact_auto,
+  the FMU's integrator at a tight tolerance; perturbations along the tangent directions of the
+  contacts, the realised (projected) start states read back and regressed on.
 
-The impact of the flat landing: the gait lands its swing foot flat, heel and toe together, with
-the foot still turning; off the orbit one corner touches first and the foot rolls onto the other
-within a few microseconds (two impacts). That makes the map piecewise smooth: the corner that
-touches first decides which of two Jacobians applies (``corner='heel'`` or ``'toe'`` in the
-variational route; the finite differences take one-sided differences on the matching side).
+**The landing is a sequence of events, and the map is piecewise smooth there.** The gait lands its
+swing foot flat, heel and toe together, with the foot still turning. On the sampled closed loop's
+orbit the FMU sees: the rear foot's normal force reaching zero while the released leg brings the
+swing toe to the ground within its touch tolerance (1e-9 m) at the same instant (a toe impact with
+the rear foot released), a flight of microseconds, then the heel (both corners down: the section).
+Off the orbit the order can change (heel or toe first, or both within the touch tolerance), and each
+order is a different smooth piece (``PIECES``); :func:`step_map` returns every piece its route found
+and picks the one of the orbit's own sequence.
 """
 from __future__ import annotations
 
@@ -968,7 +971,7 @@ def sampled_model(gait, dt, *, fmu=None, params=None, m=1, s_max=1.3):
             "zref": zref, "uff": uff, "uff_intervals": uff_int, "n": len(ends)}
 
 
-def lqr(gait, *, Q=None, R=None, dt=5e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200):
+def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200):
     """A periodic LQR along the gait's orbit, designed with python-control on the sampled linear
     model along the orbit (:func:`sampled_model`), for ``walk(gait, steps, controller=...)``.
 
