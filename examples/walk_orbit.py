@@ -35,9 +35,11 @@ def make_gait(knee, v, out):
     return g
 
 
-def controllers(g, quick):
-    out = {"LQR": orbit.lqr(g)}
-    if not quick:
+def controllers(g, quick, which=("LQR", "computed torque")):
+    out = {}
+    if "LQR" in which:
+        out["LQR"] = orbit.lqr(g)
+    if not quick and "computed torque" in which:
         out["computed torque"] = "computed-torque"
     return out
 
@@ -144,6 +146,7 @@ def main():
     ap.add_argument("--out", default="out", help="output folder")
     ap.add_argument("--cases", default=None, help="e.g. CK:0.3,RK:0.5 (default: CK and RK at 0.3 and 0.5 m/s)")
     ap.add_argument("--plot-only", action="store_true", help="the table and picture from the saved results in --out")
+    ap.add_argument("--controllers", default="LQR,computed torque", help="which controllers (comma-separated)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -156,7 +159,7 @@ def main():
     for knee, v in cases:
         g = make_gait(knee, v, out)
         gname = f"{knee} {v} m/s"
-        for cname, c in controllers(g, args.quick).items():
+        for cname, c in controllers(g, args.quick, args.controllers.split(",")).items():
             r = study(g, gname, c, args.quick)
             results[gname, cname] = r
             save_result(out, gname, cname, r)

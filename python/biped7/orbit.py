@@ -384,6 +384,17 @@ class ComputedTorqueLaw:
         self.ctrl = GaitController(gait, kp, kd, params, hold=dt)
         self.dt = float(dt)
         self.gait = gait
+        # the grid restarts at every touchdown, so the phases of the samples repeat every step: the
+        # design's p, p', p'' at them are kept (the Bernstein evaluation is most of the law's cost)
+        cache = {}
+        ref = self.ctrl.reference
+
+        def cached(s):
+            out = cache.get(s)
+            if out is None:
+                out = cache[s] = ref(s)
+            return out
+        self.ctrl.reference = cached
 
     def __call__(self, j, X, Xd, kinds):
         return self.ctrl.step_torque(j * self.dt, X, Xd, kinds)
