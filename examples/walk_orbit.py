@@ -105,22 +105,22 @@ def plot(results, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
-    th = np.linspace(0, 2 * np.pi, 200)
-    ax1.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
-    ax1.plot(0.5 * np.cos(th), 0.5 * np.sin(th), "k:", lw=0.8, label="|lambda| = 0.5")
-    markers = {"LQR": "o", "computed torque": "x"}
-    labels, lqr_push, ct_push = [], [], []
-    for (gname, cname), r in results.items():
-        lam = r["multipliers"]
-        ax1.plot(lam.real, lam.imag, markers[cname], ms=7, mfc="none", label=f"{gname} {cname}")
-    ax1.set_aspect("equal")
-    ax1.set_xlim(-1.1, 1.1)
-    ax1.set_ylim(-1.1, 1.1)
-    ax1.set_xlabel("Re lambda")
-    ax1.set_ylabel("Im lambda")
-    ax1.set_title("Floquet multipliers of the closed loop (FMU, finite differences)")
-    ax1.legend(fontsize=7, loc="lower left", bbox_to_anchor=(1.0, 0.0))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5), gridspec_kw={"wspace": 0.9})
+    # the multipliers lie deep inside the unit circle: their moduli on a log scale (the circle |lambda|
+    # = 1 and the goal 0.5 as lines)
+    ax1.axhline(1.0, color="k", lw=0.8, label="|lambda| = 1 (unit circle)")
+    ax1.axhline(0.5, color="k", ls=":", lw=0.8, label="|lambda| = 0.5")
+    styles = {"LQR": ("o", "-"), "computed torque": ("x", "--")}
+    for (gname, cname), r in sorted(results.items()):
+        lam = np.sort(np.abs(r["multipliers"]))[::-1]
+        m, ls = styles[cname]
+        ax1.semilogy(np.arange(1, len(lam) + 1), np.maximum(lam, 1e-16), marker=m, ls=ls, lw=0.8, ms=5,
+                     label=f"{gname} {cname}")
+    ax1.set_xlabel("multiplier (largest modulus first)")
+    ax1.set_ylabel("|lambda|")
+    ax1.set_ylim(1e-16, 10)
+    ax1.set_title("Floquet multipliers of the closed loop\n(FMU, finite differences of whole steps)", fontsize=10)
+    ax1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     gaits = sorted({g for g, _ in results})
     x = np.arange(len(gaits))
     for k, cname in enumerate(("computed torque", "LQR")):
@@ -132,10 +132,9 @@ def plot(results, path):
     ax2.set_xticks(x)
     ax2.set_xticklabels(gaits)
     ax2.set_ylabel("largest mid-step trunk push walked through (dq6, rad/s)")
-    ax2.set_title("push envelope (20 steps after the push)")
+    ax2.set_title("push envelope (20 steps after the push)", fontsize=10)
     ax2.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
     return path
 
