@@ -36,7 +36,8 @@ def _check_walk(gait, steps, push, start, step, controller):
     cg = getattr(controller, "gait", None)
     if cg is not None and cg is not gait:
         same = (cg.knee == gait.knee and abs(cg.period - gait.period) < 1e-12
-                and dict(cg.params) == dict(gait.params) and np.allclose(np.asarray(cg.alpha), np.asarray(gait.alpha)))
+                and dict(cg.params) == dict(gait.params)
+                and np.allclose(cg.reference(np.linspace(0, 1, 7))[0], gait.reference(np.linspace(0, 1, 7))[0]))
         if not same:
             raise ValueError(f"controller: designed for another gait ({cg.knee} {cg.speed:g} m/s, T = {cg.period:.4g} s) "
                              f"than the one walked ({gait.knee} {gait.speed:g} m/s, T = {gait.period:.4g} s)")
