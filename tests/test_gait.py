@@ -2,11 +2,12 @@
 
 Every check recomputes its quantity from the gait's X(t), Xd(t), Gamma(t) with the C core's public
 binding (kinematics, contact rows, forward dynamics, impact, centre of pressure) or with scipy's
-Bernstein polynomials; nothing is read back from the optimiser's constraint vector.
+B-splines (the design's knots and coefficients); nothing is read back from the optimiser's
+constraint vector. The gait is the new optimiser's (IPOPT on the direct transcription).
 """
 import numpy as np
 import pytest
-from scipy.interpolate import BPoly
+from scipy.interpolate import BSpline
 
 from biped7 import gait as G
 from biped7.core import Core
@@ -16,8 +17,8 @@ KNEE, SPEED = "RK", 0.4
 
 @pytest.fixture(scope="module")
 def gait():
-    # CI-size: degree 4, a coarse grid, one start (the full study is examples/gait_ck_vs_rk.py)
-    return G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21)
+    # CI-size: a coarse mesh, one start (the full study is examples/gait_ck_vs_rk.py)
+    return G.optimize(KNEE, SPEED, intervals=6, nodes=3, starts=[0.3])
 
 
 @pytest.fixture(scope="module")
@@ -31,9 +32,8 @@ def fine(gait):
 
 
 def _bezier(gait):
-    """q1..q6 and their first two time derivatives as scipy BPoly objects on [0, T]."""
-    c = gait.alpha.T[:, None, :]                   # (degree + 1, 1 interval, 6 coordinates)
-    b = BPoly(c, [0.0, gait.period])
+    """q1..q6 and their first two time derivatives as scipy B-splines on [0, T] (the design)."""
+    b = BSpline(np.asarray(gait.knots) * gait.period, gait.alpha.T, gait.degree)
     return b, b.derivative(1), b.derivative(2)
 
 
@@ -154,19 +154,49 @@ def test_cost_recomputed(gait, fine):
     assert C == pytest.approx(gait.cost, rel=1e-6)
 
 
-def test_an_impossible_speed_names_the_violated_constraint():
+def test_a_speed_beyond_walking_fails_at_once(monkeypatch):
+    """v^2/(g L) >= 1: no stance leg can vault the body that fast; refused before any solve (the
+    transcription is never built)."""
+    from biped7.gait import transcription
+    monkeypatch.setattr(transcription.SplineProblem, "__init__", lambda *a, **k: pytest.fail("solved"))
+    for v in (3.0, 1e6):
+        with pytest.raises(G.GaitInfeasible) as e:
+            G.optimize("RK", v)
+        assert e.value.constraint == "speed" and "Froude" in str(e.value) and f"{v!r}" in str(e.value)
+
+
+def test_an_impossible_limit_names_what_to_relax():
+    """A torque limit no gait meets: the error names the limit and the value that would do."""
     with pytest.raises(G.GaitInfeasible) as e:
-        G.optimize("CK", 3.0, degree=4, starts=[0.6], n_grid=15, refine=0, maxiter=40)
+        G.optimize("CK", 0.4, intervals=4, nodes=3, starts=[0.3], limits={"torque": 5.0}, refine=0, maxiter=60)
     msg = str(e.value)
-    assert e.value.constraint in G.DEFAULT_LIMITS or e.value.constraint in e.value.margins
-    assert f"'{e.value.constraint}' is violated" in msg and "3.0 m/s" in msg
-    assert e.value.margins[e.value.constraint] < 0
+    assert e.value.constraint in e.value.margins and e.value.margins[e.value.constraint] < 0
+    assert f"'{e.value.constraint}' is violated" in msg and "0.4 m/s" in msg
+    # every violated constraint comes with the limit to change and its new value (limit -/+ slack)
+    key = {"clearance": ("clearance", 1), "knee_hyperextension": ("knee_flexion_min", 1),
+           "torque": ("torque", -1), "joint_speed": ("joint_speed", -1), "cop": ("cop_margin", 1),
+           "knee_flexion_max": ("knee_flexion_max", -1)}
+    L = dict(G.DEFAULT_LIMITS, torque=5.0)
+    for name, m in e.value.margins.items():
+        if m < 0 and name in key:
+            k, sign = key[name]
+            needed = float(msg.split(f"{name}: limits={{'{k}': ")[1].split("}")[0])
+            assert needed == pytest.approx(L[k] + sign * m, rel=1e-3, abs=1e-6)
 
 
-@pytest.mark.parametrize("kw, word", [({"degree": 3}, "degree"), ({"speed": -0.1}, "speed"),
+@pytest.mark.parametrize("kw, word", [({"degree": 2}, "degree"), ({"speed": -0.1}, "speed"),
                                       ({"speed": float("nan")}, "speed"), ({"knee": "XK"}, "knee"),
-                                      ({"method": "bfgs"}, "method"), ({"limits": {"torqe": 1}}, "torqe")])
-def test_bad_requests(kw, word):
+                                      ({"method": "bfgs"}, "method"), ({"limits": {"torqe": 1}}, "torqe"),
+                                      ({"limits": {"torque": float("nan")}}, "torque"),
+                                      ({"limits": {"torque": -1}}, "torque"),
+                                      ({"starts": []}, "starts"), ({"starts": [float("inf")]}, "starts"),
+                                      ({"speed": 1e6}, "speed"), ({"speed": "fast"}, "speed"),
+                                      ({"method": "slsqp-bezier", "degree": 3}, "degree")])
+def test_bad_requests(kw, word, monkeypatch):
+    """Each bad argument is a ValueError naming it, raised before any solve."""
+    from biped7.gait import problem, transcription
+    monkeypatch.setattr(transcription.SplineProblem, "__init__", lambda *a, **k: pytest.fail("solved"))
+    monkeypatch.setattr(problem._Problem, "__init__", lambda *a, **k: pytest.fail("solved"))
     args = dict(knee="CK", speed=0.4)
     args.update(kw)
     with pytest.raises(ValueError, match=word):

@@ -390,6 +390,17 @@ b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double 
                          const double dGamma[B7_NU], b7_outputs *d, double dind[B7_NCORNERS],
                          char *reason, size_t reason_len);
 
+/* ==== gait optimiser (biped7_gait_derivatives.c; issue 16) ================================== */
+/* The stance-flat point of a gait (left foot flat, ankle at (0, hp), q0 = 0) from the independent
+ * coordinates p = q1..q6, p', p'': out = X (9), X' (9), X'' (9), Gamma (6), F (3: FxL FzL MyL), the
+ * right heel (x, z), toe (x, z), heel velocity, toe velocity (8): B7_GAIT_NV values. jac (may be
+ * NULL): their Jacobian (B7_GAIT_NV x 18, row-major) with respect to (p, p', p''), exact to
+ * round-off; the corner velocities' rows only when corner_rates != 0 (else zero). */
+#define B7_GAIT_NV 44
+b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                        int corner_rates, double out[B7_GAIT_NV], double *jac, char *reason, size_t reason_len);
+/* ==== end of the gait optimiser's block ====================================================== */
+
 #ifdef __cplusplus
 }
 #endif

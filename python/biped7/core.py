@@ -177,6 +177,8 @@ def _load():
         "b7_kinematics_dir": (C.c_int, [P(_Model), dp, dp, dp, dp, P(_Kinematics), R, sz]),
         "b7_outputs_dir": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), C.c_double, C.c_double, dp, dp, dp,
                                      P(_Outputs), dp, R, sz]),
+        # the gait optimiser's point function and its Jacobian (biped7_gait_derivatives.c)
+        "b7_gait_point": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, dp, dp, R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -476,6 +478,42 @@ class Core:
         n = self._lib.b7_contact_rows_dir(self._mref, _foot(foot), _kind(kind, "kind"), *(_ptr(v) for v in a),
                                           _ptr(A), _ptr(ad), _ptr(c))
         return A[:n].copy(), ad[:n].copy(), c[:n].copy()
+
+    GAIT_NV = 44     # values of gait_point: X, Xd, Xdd (9 each), Gamma (6), F (3), right heel/toe pos, vel (8)
+
+    def gait_point(self, p, dp, ddp, jacobian=True, corner_rates=True):
+        """The stance-flat point of a gait (left foot flat, ankle at (0, hp), q0 = 0) from p = q1..q6
+        (rad), p' (rad/s), p'' (rad/s^2): (values (44,), Jacobian (44, 18) w.r.t. (p, p', p'') or
+        None). values = X, Xd, Xdd (9 each), Gamma (6, N.m), F (3: FxL, FzL, MyL), right heel (x, z),
+        toe (x, z) (m), heel velocity, toe velocity (m/s). Exact derivatives from the core's own terms
+        (b7_gait_point); the corner velocities' rows are zero when corner_rates is False."""
+        v, J = self.gait_points(np.reshape(p, (1, 6)), np.reshape(dp, (1, 6)), np.reshape(ddp, (1, 6)),
+                                jacobian, corner_rates)
+        return v[0], (J[0] if J is not None else None)
+
+    def gait_points(self, P, dP, ddP, jacobian=True, corner_rates=True):
+        """:meth:`gait_point` at n points at once: P, dP, ddP (n, 6) -> values (n, 44), Jacobians
+        (n, 44, 18) or None."""
+        P, dP, ddP = (np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 6)) for a in (P, dP, ddP))
+        n = P.shape[0]
+        if dP.shape[0] != n or ddP.shape[0] != n:
+            raise ValueError(f"P, dP, ddP must have the same number of rows, got {n}, {dP.shape[0]}, "
+                             f"{ddP.shape[0]}")
+        V = np.zeros((n, self.GAIT_NV))
+        J = np.zeros((n, self.GAIT_NV, 18)) if jacobian else None
+        f, m, reason = self._lib.b7_gait_point, self._mref, self._reason
+        pP, pdP, pddP, pV = P.ctypes.data, dP.ctypes.data, ddP.ctypes.data, V.ctypes.data
+        pJ = J.ctypes.data if jacobian else None
+        cr = 1 if corner_rates else 0
+        for i in range(n):
+            st = f(m, pP + 48 * i, pdP + 48 * i, pddP + 48 * i, cr, pV + 8 * self.GAIT_NV * i,
+                   (pJ + 8 * self.GAIT_NV * 18 * i) if jacobian else None, reason, _REASON)
+            if st != 0:
+                msg = reason.value.decode()
+                if st == 2:
+                    raise ValueError(msg)
+                raise CoreError(st, msg)
+        return V, J
 
     def kinematics_dir(self, X, Xd, dX, dXd):
         """Directional derivative of every entry of kinematics() along (dX, dXd), same dict layout."""

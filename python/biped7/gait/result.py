@@ -8,9 +8,10 @@ import numpy as np
 
 from .. import core as _core
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 # the Gait fields stored as arrays of the .npz; every other field goes into its JSON member "meta"
-_ARRAYS = ("peak_torques", "time", "X", "Xd", "Xdd", "Gamma", "F", "alpha")
+_ARRAYS = ("peak_torques", "time", "X", "Xd", "Xdd", "Gamma", "F", "alpha", "knots")
+_READS = (1, 2)      # format versions load() reads (1: Bezier gaits, before the knots member)
 
 @dataclass
 class Gait:
@@ -21,8 +22,11 @@ class Gait:
     (integral Gamma^T Gamma dt / d, N^2.m^2.s/m), cost_of_transport (integral sum |Gamma_i dth_i| dt
     / (M g d)), peak_torques (6, N.m), time (n, 0..T), X, Xd, Xdd (n, 9), Gamma (n, 6), F (n, 3: the
     stance foot's Fx, Fz, My), start (dict of FMU start values at t = 0), margins (name -> smallest
-    slack, >= 0 when met), impact (dict of :func:`consistent_impact`), degree and alpha (6, M+1: the
-    Bezier coefficients of q1..q6 in s = t/T), method, solve_time (s), params, limits.
+    slack, >= 0 when met), impact (dict of :func:`consistent_impact`), degree, alpha and knots: the
+    design q1..q6 as a B-spline of that degree in s = t/T with the clamped knot vector ``knots`` and the
+    coefficients ``alpha`` (6, n); a Bezier design of degree M (``method='slsqp-bezier'``) is the case
+    knots = M+1 zeros and M+1 ones, alpha its Bezier coefficients (6, M+1). method, solve_time (s),
+    params, limits.
     """
     knee: str
     speed: float
@@ -49,26 +53,34 @@ class Gait:
     feasible: bool = True
     history: list = field(default_factory=list)
     scaled_margins: dict = field(default_factory=dict)
+    knots: np.ndarray = None
+
+    def __post_init__(self):
+        if self.knots is None:      # a Bezier design: the B-spline without interior knots
+            self.knots = np.concatenate([np.zeros(self.degree + 1), np.ones(self.degree + 1)])
+
+    def _spline(self):
+        from scipy.interpolate import BSpline
+        return BSpline(np.asarray(self.knots, dtype=float), np.asarray(self.alpha, dtype=float).T, int(self.degree),
+                       extrapolate=True)
 
     def sample(self, n=None, s=None):
         """Re-sample the designed motion: (time, X, Xd, Xdd, Gamma, F) at n equally spaced phases
         (or at the phases s in [0, 1])."""
         s = np.linspace(0.0, 1.0, n) if s is None else np.asarray(s, dtype=float)
-        from .problem import _Problem
-        ev = _Problem(self.knee, self.speed, self.params, self.degree, self.limits)
-        r = ev.evaluate(self.alpha, self.period, s)
-        return s * self.period, r["X"], r["Xd"], r["Xdd"], r["Gamma"], r["F"][:, :3]
+        p, dp, ddp = self.reference(s)
+        V, _ = _core.Core(self.knee, self.params).gait_points(p, dp, ddp, jacobian=False)
+        return s * self.period, V[:, 0:9], V[:, 9:18], V[:, 18:27], V[:, 27:33], V[:, 33:36]
 
     def reference(self, s):
         """The designed independent coordinates p = q1..q6 of the stance-flat mode at phases s = t/T
         (scalar or array; past 1 the design is extrapolated): (p, p', p'') in rad, rad/s, rad/s^2,
         each (6,) for a scalar s, else (len(s), 6). The controllers and the orbit analysis read the
         design through this (and :meth:`sample`) only, whatever the gait's representation."""
-        from .common import bernstein
         ss = np.atleast_1d(np.asarray(s, dtype=float))
-        B0, B1, B2 = bernstein(self.degree, ss)
-        a = np.asarray(self.alpha).T
-        out = (B0 @ a, (B1 @ a) / self.period, (B2 @ a) / self.period ** 2)
+        b = self._spline()
+        T = self.period
+        out = (b(ss), b.derivative(1)(ss) / T, b.derivative(2)(ss) / T ** 2)
         return tuple(o[0] for o in out) if np.ndim(s) == 0 else out
 
     def result(self, n=None):
@@ -108,8 +120,8 @@ class Gait:
         """Write the gait to ``path`` (a NumPy ``.npz`` archive; the suffix is added if missing).
 
         Format (version :data:`FORMAT_VERSION`): one array member per array field (``time`` (n, s),
-        ``X`` ``Xd`` ``Xdd`` (n, 9), ``Gamma`` (n, 6), ``F`` (n, 3), ``alpha`` (6, M+1), ``peak_torques``
-        (6)), and a member ``meta``: a JSON text with ``format_version`` and every other field (knee,
+        ``X`` ``Xd`` ``Xdd`` (n, 9), ``Gamma`` (n, 6), ``F`` (n, 3), ``alpha`` (6, n_coef), ``knots``
+        (n_coef + degree + 1; version 2), ``peak_torques`` (6)), and a member ``meta``: a JSON text with ``format_version`` and every other field (knee,
         speed, step_length, period, cost, start, margins, impact, params, limits, ...). No pickled
         objects: :func:`load` reads it with ``allow_pickle=False``. Returns the path written.
         """
@@ -143,7 +155,7 @@ def load(path):
             members = {k: z[k] for k in z.files}
     except (OSError, ValueError) as e:
         raise ValueError(f"{path}: not a saved gait (.npz): {e}") from None
-    missing = [k for k in ("meta",) + _ARRAYS if k not in members]
+    missing = [k for k in ("meta",) + _ARRAYS if k not in members and k != "knots"]
     if missing:
         raise ValueError(f"{path}: not a saved gait: missing member(s) {', '.join(missing)}")
     try:
@@ -151,14 +163,17 @@ def load(path):
     except ValueError as e:
         raise ValueError(f"{path}: the gait's meta member is not valid JSON: {e}") from None
     version = meta.pop("format_version", None)
-    if version != FORMAT_VERSION:
-        raise ValueError(f"{path}: gait format_version = {version!r}; this biped7 reads {FORMAT_VERSION}")
+    if version not in _READS:
+        raise ValueError(f"{path}: gait format_version = {version!r}; this biped7 reads "
+                         f"{', '.join(map(str, _READS))}")
+    if version >= 2 and "knots" not in members:
+        raise ValueError(f"{path}: not a saved gait: missing member(s) knots")
     names = {f.name for f in fields(Gait)}
     unknown = sorted(set(meta) - names)
     if unknown:
         raise ValueError(f"{path}: unknown gait field(s) {', '.join(unknown)}")
     kw = {k: _decode(v) for k, v in meta.items()}
-    kw.update({k: np.array(members[k], dtype=float) for k in _ARRAYS})
+    kw.update({k: np.array(members[k], dtype=float) for k in _ARRAYS if k in members})
     try:
         return Gait(**kw)
     except TypeError as e:

@@ -1,5 +1,5 @@
-"""Solving the gait problem: SLSQP (or the paper's simplex with penalties), several starts,
-refinement of the constraint grid, and :func:`optimize`."""
+"""Solving the gait problem and :func:`optimize`: the direct transcription with IPOPT (default,
+:mod:`.transcription`), or the old Bezier family with SLSQP / the paper's simplex with penalties."""
 from __future__ import annotations
 
 import time as _time
@@ -7,7 +7,7 @@ import time as _time
 import numpy as np
 
 from .. import core as _core
-from .common import GaitInfeasible
+from .common import DEFAULT_LIMITS, GaitInfeasible
 from .dynamics import consistent_impact
 from .problem import _Evaluator, _Problem, _bounds
 from .result import Gait
@@ -96,39 +96,261 @@ _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "k
           "landing_scuff": "m/s", "periodicity": "(rad/s, m)"}
 
 
-def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp", starts=None,
-             n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=150, maxfev=20000,
-             safety=1e-4, strict=True, progress=False, agree=1e-4):
+_METHODS = ("ipopt", "slsqp-bezier", "slsqp", "nelder-mead")
+_POSITIVE_LIMITS = ("clearance", "joint_speed", "torque", "knee_flexion_max")
+
+
+def _check_request(knee, speed, params, limits, method, starts, degree):
+    """Every argument checked before any work: a ValueError naming the argument and its value."""
+    if knee not in _core.KNEES:
+        raise ValueError(f"knee = {knee!r}: must be 'CK' or 'RK'")
+    try:
+        v = float(speed)
+    except (TypeError, ValueError):
+        raise ValueError(f"speed = {speed!r}: must be a positive number of m/s") from None
+    if not (np.isfinite(v) and v > 0):
+        raise ValueError(f"speed = {speed!r}: must be a positive number of m/s")
+    if method not in _METHODS:
+        raise ValueError(f"method = {method!r}: must be one of {', '.join(map(repr, _METHODS))}")
+    if limits is not None:
+        if not isinstance(limits, dict):
+            raise ValueError(f"limits = {limits!r}: must be a dict name -> value (names: {', '.join(DEFAULT_LIMITS)})")
+        unknown = sorted(set(limits) - set(DEFAULT_LIMITS))
+        if unknown:
+            raise ValueError(f"unknown limits {unknown}; known: {', '.join(DEFAULT_LIMITS)}")
+        for k, val in limits.items():
+            try:
+                x = float(val)
+            except (TypeError, ValueError):
+                raise ValueError(f"limits[{k!r}] = {val!r}: must be a finite number") from None
+            if not np.isfinite(x):
+                raise ValueError(f"limits[{k!r}] = {val!r}: must be a finite number")
+            if k in _POSITIVE_LIMITS and x <= 0:
+                raise ValueError(f"limits[{k!r}] = {val!r}: must be > 0")
+            if k not in _POSITIVE_LIMITS and k != "knee_flexion_min" and x < 0:
+                raise ValueError(f"limits[{k!r}] = {val!r}: must be >= 0")
+    if starts is not None:
+        st = list(np.atleast_1d(np.asarray(starts, dtype=object)))
+        if len(st) == 0:
+            raise ValueError("starts = []: give at least one initial step length (m), or None for the default")
+        for d in st:
+            try:
+                x = float(d)
+            except (TypeError, ValueError):
+                raise ValueError(f"starts: {d!r} is not a step length (m)") from None
+            if not (np.isfinite(x) and 0 < x < 2.0):
+                raise ValueError(f"starts: {d!r} is not a step length in (0, 2) m")
+    if degree is not None and (int(degree) != degree or degree < (3 if method == "ipopt" else 4)):
+        raise ValueError(f"degree = {degree!r}: must be an integer >= {3 if method == 'ipopt' else 4}")
+    core = _core.Core(knee, params)
+    p = core.params
+    L = p["l1"] + p["l2"] + p["hp"]
+    fr = v ** 2 / (p["g"] * L)
+    if fr >= 1:
+        vmax = (p["g"] * L) ** 0.5
+        raise GaitInfeasible(
+            f"speed = {speed!r} m/s: no walking gait: the Froude number v^2/(g L) = {fr:.3g} must be below 1 "
+            f"(a stance leg of L = {L:.3g} m cannot hold the body on a circle faster than sqrt(g L) = "
+            f"{vmax:.3g} m/s); ask for a lower speed", "speed", {"speed": vmax - v})
+    return v
+
+
+# what a user changes to relax each constraint
+def _advice(name, margin, limits, params, Mg):
+    L, m = limits, margin
+    if name == "torque":
+        return f"limits={{'torque': {L['torque'] - m:.4g}}} (N.m; now {L['torque']:g})"
+    if name == "joint_speed":
+        return f"limits={{'joint_speed': {L['joint_speed'] - m:.4g}}} (rad/s; now {L['joint_speed']:g})"
+    if name == "clearance":
+        return f"limits={{'clearance': {max(L['clearance'] + m, 1e-4):.4g}}} (m; now {L['clearance']:g})"
+    if name == "cop":
+        return f"limits={{'cop_margin': {max(L['cop_margin'] + m, 0.0):.4g}}} (m; now {L['cop_margin']:g})"
+    if name == "normal_force":
+        return (f"limits={{'min_normal_force': {max(L['min_normal_force'] + m / Mg, 0.0):.4g}}} (fraction of M g; "
+                f"now {L['min_normal_force']:g})")
+    if name == "friction":
+        return f"a larger friction coefficient params={{'mu': ...}} (now {params['mu']:g}; short by {-m:.3g} N)"
+    if name == "knee_hyperextension":
+        return f"limits={{'knee_flexion_min': {L['knee_flexion_min'] + m:.4g}}} (rad; now {L['knee_flexion_min']:g})"
+    if name == "knee_flexion_max":
+        return f"limits={{'knee_flexion_max': {L['knee_flexion_max'] - m:.4g}}} (rad; now {L['knee_flexion_max']:g})"
+    if name == "landing_velocity":
+        return f"limits={{'landing_speed': {max(L['landing_speed'] + m, 0.0):.4g}}} (m/s; now {L['landing_speed']:g})"
+    if name == "landing_scuff":
+        return f"limits={{'landing_vx': {L['landing_vx'] - m:.4g}}} (m/s; now {L['landing_vx']:g})"
+    if name == "landing_order":
+        return f"limits={{'landing_impulse': {max(L['landing_impulse'] + m, 0.0):.4g}}} (N.s; now {L['landing_impulse']:g})"
+    if name == "liftoff_velocity":
+        return f"limits={{'liftoff_speed': {max(L['liftoff_speed'] + m, 0.0):.4g}}} (m/s; now {L['liftoff_speed']:g})"
+    if name == "impact_impulse":
+        return "a lower speed (the landing foot would need a pulling impulse: no limit relaxes that)"
+    return "other starts= (the solver did not reach a periodic gait)"
+
+
+def _infeasible(knee, speed, gait, prob):
+    sm = gait.scaled_margins      # slacks in the optimiser's scales: comparable across kinds
+    p = prob.params
+    fr = speed ** 2 / (p["g"] * (p["l1"] + p["l2"] + p["hp"]))
+    name = min(sm, key=sm.get)
+    if gait.margins.get(name, 0) >= 0:
+        name = min(gait.margins, key=gait.margins.get)
+    bad = ", ".join(f"{k} {v:.3g} {_UNITS[k]}" for k, v in gait.margins.items() if v < 0)
+    relax = "; ".join(f"{k}: {_advice(k, v, prob.limits, p, prob.Mg)}" for k, v in gait.margins.items() if v < 0)
+    return GaitInfeasible(
+        f"no {knee} gait at {speed} m/s meets the constraints: '{name}' is violated (smallest "
+        f"slack {gait.margins[name]:.3g} {_UNITS[name]}); violated at the best point found: {bad}. "
+        f"To relax: {relax} (or lower the speed: Froude number v^2/(g L) = {fr:.2f})",
+        name, gait.margins)
+
+
+def _fit(prob, ref, T):
+    """z of the spline problem closest (least squares on the phases) to the design ref(s) -> (n, 6)."""
+    from .transcription import spline_basis
+    s = np.linspace(0, 1, 6 * prob.nc + 10)
+    target = ref(s)
+    B0 = spline_basis(prob.t, prob.degree, s, (0,))[0]
+    M = np.einsum("nj,cjk->nck", B0, prob.E.reshape(6, prob.nc, -1)).reshape(-1, prob.E.shape[1])
+    return np.concatenate([[T], np.linalg.lstsq(M, target.reshape(-1), rcond=None)[0]])
+
+
+def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
+    T = float(z[0])
+    alpha = prob.alpha_of(z)
+    margins, _, fine_raw = _worst(prob, z, s_fine)
+    s = np.linspace(0.0, 1.0, n_out)
+    out = prob.evaluate(alpha, T, s)
+    d = prob.speed * T
+    x, w = np.polynomial.legendre.leggauss(8)
+    N = prob.intervals
+    sq = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
+    wq = np.tile(w / 2 / N, N)
+    rq = prob.evaluate(alpha, T, sq)
+    Gq, dthq = rq["Gamma"], rq["Xd"] @ prob.fast.B
+    cost = T * float(wq @ np.einsum("ij,ij->i", Gq, Gq)) / d
+    cot = T * float(wq @ np.abs(Gq * dthq).sum(axis=1)) / (prob.Mg * d)
+    X, Xd = out["X"], out["Xd"]
+    start = {n: float(X[0, i]) for i, n in enumerate(_core.X_NAMES)}
+    start.update({"d" + n: float(Xd[0, i]) for i, n in enumerate(_core.X_NAMES)})
+    imp = consistent_impact(prob.core, X[-1], Xd[-1], "right")
+    feasible = all(v >= 0 for v in margins.values()) and imp["contacts"] == ("none", "flat") \
+        and imp["consistent"]
+    return Gait(knee=prob.knee, speed=prob.speed, step_length=d, period=T, cost=cost,
+                cost_of_transport=cot, peak_torques=np.max(np.abs(out["Gamma"]), axis=0),
+                time=s * T, X=X, Xd=Xd, Xdd=out["Xdd"], Gamma=out["Gamma"], F=out["F"][:, :3],
+                start=start, margins=margins, impact=imp, degree=prob.degree, alpha=alpha,
+                method="ipopt", solve_time=elapsed, params=dict(prob.params), limits=dict(prob.limits),
+                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"], knots=prob.t.copy())
+
+
+def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
+                    maxiter, safety, tol, progress, t0):
+    from .problem import _Problem
+    from .transcription import SplineProblem, solve_ipopt
+    prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes)
+    s_fine = np.linspace(0.0, 1.0, fine)
+    old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
+    default = starts is None
+    if default:
+        d0 = float(np.clip(0.2 + 0.3 * speed, 0.15, 0.6))
+        starts = [d0, 0.8 * d0, 1.25 * d0]
+    inits = []
+    if guess is not None:
+        inits.append(("guess", lambda: _fit(prob, lambda s: guess.reference(s)[0], float(guess.step_length) / speed)))
+    for d in starts:
+        inits.append((float(d), lambda d=d: prob.from_bezier(*_bezier_guess(old, float(d)))))
+    # with the default starts (or a guess) the later ones run only when the earlier ones fail
+    stop_on_success = default or guess is not None
+    history, best = [], None
+    iterator = inits
+    if progress:
+        from tqdm import tqdm
+        iterator = tqdm(inits, desc=f"gait {knee} {speed:g} m/s", leave=False)
+    for d, make in iterator:
+        prob.set_points([])
+        ts = _time.perf_counter()
+        try:
+            z = make()
+            nit = 0
+            for rnd in range(refine + 1):
+                z, info = solve_ipopt(prob, z, safety=safety, tol=tol, max_iter=maxiter)
+                nit += int(info.get("n_eval", 0))
+                margins, ptmin, _ = _worst(prob, z, s_fine)
+                bad = s_fine[ptmin < 0]
+                if bad.size == 0 or rnd == refine:
+                    break
+                prob.set_points(np.concatenate([prob.s_pts, bad[:: max(1, bad.size // 12)]]))
+        except (_core.CoreError, ValueError) as e:
+            history.append({"start": d, "error": str(e)})
+            continue
+        cost = prob.cost_of(z)
+        ok = all(v >= 0 for v in margins.values())
+        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit,
+                        "status": int(info["status"]), "message": info["status_msg"].decode()
+                        if isinstance(info["status_msg"], bytes) else str(info["status_msg"]),
+                        "time": _time.perf_counter() - ts})
+        key = (not ok, cost if ok else -min(v for v in margins.values()))
+        if best is None or key < best[0]:
+            best = (key, z.copy(), prob.s_pts.copy())
+        if ok and stop_on_success:
+            break         # the first start succeeded: the others only back it up
+    if best is None:
+        raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
+                             f"{history[-1].get('error')}", "core", {})
+    prob.set_points(best[2])
+    gait = _make_spline_gait(prob, best[1], _time.perf_counter() - t0, n_out, s_fine, history)
+    return gait, prob
+
+
+def _bezier_guess(old, d):
+    zb = old.guess(d)
+    return old.alpha_of(zb), zb[0]
+
+
+def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=4, limits=None,
+             starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
+             maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4):
     """A minimum-torque periodic gait of the knee design at the walking speed.
 
     Parameters
     ----------
     knee : 'CK' or 'RK'
     speed : float
-        Mean walking speed d / T (m/s).
+        Mean walking speed d / T (m/s); v^2/(g L) must be below 1 (L = l1 + l2 + hp).
     params : dict, optional
         Model parameters (INTERFACE.md names); the rest keep their defaults.
-    degree : int
-        Degree M >= 4 of the Bezier polynomials of q1..q6 in s = t/T.
+    method : 'ipopt' (default), 'slsqp-bezier' (alias 'slsqp') or 'nelder-mead'
+        'ipopt': the direct transcription of :mod:`biped7.gait.transcription` (B-spline coordinates on
+        ``intervals`` intervals, constraints on Gauss nodes and knots, IPOPT with exact first
+        derivatives from the C core and a Hessian from differences of them), the problem's minimum
+        converged in the mesh. 'slsqp-bezier': the old optimiser (Bezier polynomials of ``degree``,
+        SLSQP with finite-difference gradients, several starts); 'nelder-mead': the paper's simplex
+        with penalties on the same Bezier family.
+    degree : int, optional
+        'ipopt': spline degree (>= 3, default 5); Bezier methods: polynomial degree (>= 4, default 5).
+    intervals, nodes : int
+        'ipopt': mesh intervals and Gauss-Legendre nodes per interval (cost and constraints).
     limits : dict, optional
-        Overrides of :data:`DEFAULT_LIMITS`.
-    method : 'slsqp' or 'nelder-mead'
-        SLSQP with finite-difference gradients and the constraints imposed (periodicity exactly), or
-        the paper's simplex with penalty functions.
+        Overrides of :data:`DEFAULT_LIMITS` (finite numbers).
     starts : list of float, optional
-        Initial step lengths (m) of the starts; default three around a speed-dependent guess.
-    n_grid, n_quad : int
-        Constraint grid points and Gauss-Legendre nodes of the cost.
+        Initial step lengths (m); default: one speed-dependent guess, with two more tried only if
+        it fails ('ipopt'), or three ('slsqp-bezier').
+    guess : Gait, optional
+        'ipopt': start from this gait's design (continuation, e.g. from a neighbouring speed).
+    n_grid, n_quad, maxfev, agree : Bezier methods only (constraint grid, quadrature nodes, the
+        simplex's evaluations, the starts' agreement).
     n_out : int
         Samples of the returned gait's time, X, Xd, Gamma.
     fine, refine : int
         After a solve, the constraints are checked at ``fine`` phases; the worst points where one is
-        violated are added to the grid and the solve repeated, up to ``refine`` times.
-    safety : float
-        Scaled slack the solver keeps on every inequality (so the fine-grid check is met).
-    agree : float
-        The starts stop early once two feasible ones agree on the least cost to this relative
-        tolerance (0: run every start).
+        violated are added to the constraint points and the solve repeated, up to ``refine`` times.
+    maxiter : int, optional
+        Iterations of one solve (default 300 for IPOPT, 150 for SLSQP).
+    safety : float, optional
+        Scaled slack the solver keeps on every point inequality (default 1e-3 IPOPT: 10 um of clearance,
+        1 mrad of knee flexion, 0.15 N.m of torque; 1e-4 SLSQP).
+    tol : float
+        IPOPT's convergence tolerance.
     strict : bool
         Raise :class:`GaitInfeasible` when the best gait violates a constraint (default); else return
         it with ``feasible`` False.
@@ -136,11 +358,34 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
     Returns
     -------
     Gait
+
+    Raises
+    ------
+    ValueError
+        A bad argument, named, before any work. :class:`GaitInfeasible` (a ValueError): no gait meets
+        the limits; its message says which limit to relax and to what.
     """
     t0 = _time.perf_counter()
+    speed = _check_request(knee, speed, params, limits, method, starts, degree)
+    if method == "ipopt":
+        gait, prob = _optimize_ipopt(knee, speed, params, 5 if degree is None else degree, limits, intervals,
+                                     nodes, starts, guess, n_out, fine, refine, 300 if maxiter is None else maxiter,
+                                     1e-3 if safety is None else safety, tol, progress, t0)
+        if strict and not gait.feasible:
+            raise _infeasible(knee, speed, gait, prob)
+        return gait
+    return _optimize_bezier(knee, speed, params=params, degree=5 if degree is None else degree, limits=limits,
+                            method="slsqp" if method == "slsqp-bezier" else method, starts=starts, n_grid=n_grid,
+                            n_quad=n_quad, n_out=n_out, fine=fine, refine=refine,
+                            maxiter=150 if maxiter is None else maxiter, maxfev=maxfev,
+                            safety=1e-4 if safety is None else safety, strict=strict, progress=progress,
+                            agree=agree, t0=t0)
+
+
+def _optimize_bezier(knee, speed, *, params, degree, limits, method, starts, n_grid, n_quad, n_out, fine, refine,
+                     maxiter, maxfev, safety, strict, progress, agree, t0):
+    """The old optimiser: the Bezier family of the degree, SLSQP (finite differences) or Nelder-Mead."""
     prob = _Problem(knee, speed, params, degree, limits, n_grid, n_quad)
-    if method not in ("slsqp", "nelder-mead"):
-        raise ValueError(f"method = {method!r}: must be 'slsqp' or 'nelder-mead'")
     if starts is None:
         d0 = float(np.clip(0.2 + 0.3 * speed, 0.15, 0.6))
         starts = [d0, 0.8 * d0, 1.25 * d0]
@@ -185,16 +430,8 @@ def optimize(knee, speed, *, params=None, degree=5, limits=None, method="slsqp",
         raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
                              f"{history[-1].get('error')}", "core", {})
     prob.set_grid(best[2])
-    gait = _make_gait(prob, best[1], method, _time.perf_counter() - t0, n_out, s_fine, history)
+    gait = _make_gait(prob, best[1], "slsqp-bezier" if method == "slsqp" else method, _time.perf_counter() - t0,
+                      n_out, s_fine, history)
     if strict and not gait.feasible:
-        sm = gait.scaled_margins      # slacks in the optimiser's scales: comparable across kinds
-        p = prob.params
-        fr = speed ** 2 / (p["g"] * (p["l1"] + p["l2"] + p["hp"]))
-        name = min(sm, key=sm.get)
-        bad = ", ".join(f"{k} {v:.3g} {_UNITS[k]}" for k, v in gait.margins.items() if v < 0)
-        raise GaitInfeasible(
-            f"no {knee} gait at {speed} m/s meets the constraints: '{name}' is violated (smallest "
-            f"slack {gait.margins[name]:.3g} {_UNITS[name]}); violated at the best point found: {bad} "
-            f"(Froude number v^2/(g L) = {fr:.2f}; walking on a stiff leg needs it below 1)",
-            name, gait.margins)
+        raise _infeasible(knee, speed, gait, prob)
     return gait

@@ -1,0 +1,533 @@
+"""The gait problem as a direct transcription solved by IPOPT with exact first derivatives (issue 16).
+
+**Representation.** Each independent coordinate q1..q6 of the stance-flat mode is a clamped B-spline
+of degree k (default 5: p'' is C^2, the torques twice continuously differentiable) on N uniform
+intervals of the phase s = t/T: N + k coefficients per coordinate. Refining the mesh (doubling N)
+enlarges the family, so the cost decreases monotonically to the problem's minimum; the degree-M Bezier
+family of the old optimiser is the case N = 1. As there, q(0) is the relabelled q(1) (clamped
+splines interpolate their end coefficients, so this is an identity between coefficients) and q5(1) = 0
+(the swing foot lands flat).
+
+**Transcription.** Unknowns z = (T, the free coefficients). The cost (1/d) int Gamma.Gamma dt =
+(1/v) int_0^1 Gamma.Gamma ds is a Gauss-Legendre sum with ``nodes`` points per interval; every point
+constraint of :data:`DEFAULT_LIMITS` is imposed (linear in the point's values, two-sided ones as IPOPT
+bounds) on those nodes and on the knots; the touchdown constraints (landing velocity, scuff, impact
+impulses, landing order, lift-off, periodicity, the right ankle at (d, hp)) at s = 1. After a solve the
+constraints are re-checked on a fine grid (``fine`` phases); the phases where one is violated join the
+constraint points and the solve is repeated from its solution.
+
+**Derivatives.** Every point value (X, X', X'', Gamma, F, swing corners) and its exact Jacobian with
+respect to (p, p', p'') comes from the C core (``Core.gait_points``, b7_gait_point); the chain rule
+through the spline basis is linear algebra here. The impact map Xd+ = Xd- + D^-1 A^T Lambda,
+A Xd+ = 0 is differentiated through its KKT system with the core's exact directional derivatives of
+D and A (``dynamics_terms_dir``, ``contact_rows_dir``). The Hessian is IPOPT's limited-memory
+quasi-Newton approximation.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .common import _P
+from .dynamics import _split
+from .problem import _Problem
+
+_SWAP6 = np.array([3, 2, 1, 0, 4, 5])      # q1..q6 at s = 0 from q1..q6 at s = 1: q4, q3, q2, q1, (q0 = 0), q6
+# indices into the values of Core.gait_points
+_X, _XD, _XDD, _G, _F, _CP, _CV = 0, 9, 18, 27, 33, 36, 40
+
+
+def knots(degree, intervals):
+    """Clamped uniform knot vector on [0, 1] of a spline of the degree on that many intervals."""
+    k, N = int(degree), int(intervals)
+    return np.concatenate([np.zeros(k + 1), np.arange(1, N) / N, np.ones(k + 1)])
+
+
+def spline_basis(t, degree, s, ders=(0, 1, 2)):
+    """Values and derivatives d/ds of every basis function of the spline (knots t) at phases s:
+    a list of (len(s), n_coef) arrays. Past [0, 1] the end polynomials are extrapolated."""
+    from scipy.interpolate import BSpline
+    n = len(t) - degree - 1
+    b = BSpline(t, np.eye(n), degree, extrapolate=True)
+    s = np.asarray(s, dtype=float)
+    return [b(s) if d == 0 else b.derivative(d)(s) for d in ders]
+
+
+class SplineProblem(_Problem):
+    """The gait problem with B-spline coordinates: the old problem's constraint definitions (its
+    ``terms`` gives the natural margins at any phases), the new transcription's unknowns."""
+
+    def __init__(self, knee, speed, params, degree, limits, intervals, nodes):
+        if int(intervals) != intervals or intervals < 1:
+            raise ValueError(f"intervals = {intervals!r}: must be an integer >= 1")
+        if int(nodes) != nodes or nodes < 2:
+            raise ValueError(f"nodes = {nodes!r}: must be an integer >= 2")
+        if int(degree) != degree or degree < 3:
+            raise ValueError(f"degree = {degree!r}: must be an integer >= 3 (spline degree)")
+        self.intervals, self.nodes = int(intervals), int(nodes)
+        self.t = knots(degree, intervals)
+        self.nc = len(self.t) - int(degree) - 1
+        # the old problem's set-up (limits checked there); its Bezier grid is not used
+        super().__init__(knee, speed, params, 4, limits, n_grid=3, n_quad=4)
+        self.degree = int(degree)
+        nc = self.nc
+        mask = np.zeros((6, nc), bool)
+        mask[:, 1:] = True
+        mask[4, nc - 1] = False
+        self.mask = mask
+        self.nz = 1 + int(mask.sum())
+        # E: full coefficients (6 * nc, row-major by coordinate) from the free ones
+        free = -np.ones((6, nc), int)
+        free[mask] = np.arange(mask.sum())
+        free[:, 0] = free[_SWAP6, nc - 1]
+        free[4, 0] = -1
+        E = np.zeros((6 * nc, int(mask.sum())))
+        for c in range(6):
+            for j in range(nc):
+                if free[c, j] >= 0:
+                    E[c * nc + j, free[c, j]] = 1.0
+        self.E = E
+        # cost nodes: Gauss-Legendre on every interval
+        x, w = np.polynomial.legendre.leggauss(self.nodes)
+        N = self.intervals
+        self.s_cost = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
+        self.w_cost = np.tile(w / 2 / N, N)
+        self.set_points([])
+        self.raw = _Raw(self.core)
+
+    # ---- points ----------------------------------------------------------------------------
+    def set_points(self, s_extra):
+        """Constraint points: the cost nodes, the knots and ``s_extra`` (phases in [0, 1])."""
+        knots = np.arange(self.intervals + 1) / self.intervals
+        s = np.unique(np.concatenate([self.s_cost, knots, np.asarray(s_extra, float)]))
+        self.s_pts = s
+        w = np.zeros(s.size)
+        idx = np.searchsorted(s, self.s_cost)
+        w[idx] = self.w_cost
+        self.w_pts = w
+        self.B = spline_basis(self.t, self.degree, s)
+        self.iend = s.size - 1
+        E3 = self.E.reshape(6, self.nc, -1)
+        self.BE = [np.einsum("ij,cjk->ick", b, E3) for b in self.B]     # (n, 6, n_free) each
+        self._last = None
+
+    # ---- unknowns --------------------------------------------------------------------------
+    def alpha_of(self, z):
+        return (self.E @ np.asarray(z[1:])).reshape(6, self.nc)
+
+    def z_of(self, alpha, T):
+        return np.concatenate([[T], np.asarray(alpha)[self.mask]])
+
+    def from_bezier(self, alpha_bz, T):
+        """z of the spline equal to a Bezier design (exact: a polynomial of degree <= k is a spline),
+        the periodic structure kept (least squares on the free coefficients)."""
+        from .common import bernstein
+        s = np.linspace(0, 1, 4 * self.nc + 8)
+        target = bernstein(alpha_bz.shape[1] - 1, s)[0] @ np.asarray(alpha_bz).T      # (n, 6)
+        B0 = spline_basis(self.t, self.degree, s, (0,))[0]
+        # target = B0 @ alpha^T, alpha = E z  ->  least squares for z
+        M = np.einsum("nj,cjk->nck", B0, self.E.reshape(6, self.nc, -1)).reshape(-1, self.E.shape[1])
+        zc = np.linalg.lstsq(M, target.reshape(-1), rcond=None)[0]
+        return np.concatenate([[T], zc])
+
+    def evaluate(self, alpha, T, s=None):
+        """Everything along the step at the constraint points (s None) or at the phases s, in the
+        layout of the old problem (so its ``terms`` computes the natural margins)."""
+        if s is None:
+            B0, B1, B2 = self.B
+        else:
+            B0, B1, B2 = spline_basis(self.t, self.degree, s)
+        a = np.asarray(alpha).T
+        V, _ = self.core.gait_points(B0 @ a, B1 @ a / T, B2 @ a / T ** 2, jacobian=False)
+        n = V.shape[0]
+        return {"X": V[:, _X:_X + 9], "Xd": V[:, _XD:_XD + 9], "Xdd": V[:, _XDD:_XDD + 9],
+                "Gamma": V[:, _G:_G + 6], "F": V[:, _F:_F + 3],
+                "corner_pos": V[:, _CP:_CP + 4].reshape(n, 2, 2), "corner_vel": V[:, _CV:_CV + 4].reshape(n, 2, 2),
+                "T": T}
+
+    def terms(self, z, s=None):
+        """The old problem's terms at phases s (the natural margins at any resolution)."""
+        if s is None:
+            s = self.s_pts
+        T = z[0]
+        alpha = self.alpha_of(z)
+        s = np.asarray(s, dtype=float)
+        return self._assemble(self.evaluate(alpha, T, s), alpha, T, s, quad=False)
+
+    def cost_of(self, z, nodes=8):
+        """(1/d) int Gamma.Gamma dt with ``nodes`` Gauss points per interval (the reported cost)."""
+        x, w = np.polynomial.legendre.leggauss(nodes)
+        N = self.intervals
+        s = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
+        G = self.evaluate(self.alpha_of(z), z[0], s)["Gamma"]
+        return float(np.tile(w / 2 / N, N) @ np.einsum("ij,ij->i", G, G)) / self.speed
+
+    # ---- the NLP -------------------------------------------------------------------------------
+    def _point_rows(self):
+        """S (21, 44) and the scales: point constraints S v in [lo, hi] (scaled)."""
+        p, L = self.params, self.limits
+        Mg, Lp, hp, lp = self.Mg, p["Lp"], p["hp"], p["lp"]
+        S = np.zeros((21, 44))
+        iFx, iFz, iMy = _F, _F + 1, _F + 2
+        S[0, iFz] = 1 / Mg
+        S[1, iFz], S[1, iFx] = p["mu"] / Mg, -1 / Mg
+        S[2, iFz], S[2, iFx] = p["mu"] / Mg, 1 / Mg
+        # toe share (My - hp Fx + lp Fz)/Lp, heel = Fz - toe; cop rows: share*Lp - margin*Fz >= 0
+        toe = np.zeros(44)
+        toe[iMy], toe[iFx], toe[iFz] = 1 / Lp, -hp / Lp, lp / Lp
+        heel = -toe
+        heel[iFz] += 1
+        m = L["cop_margin"]
+        for r, share in ((3, heel), (4, toe)):
+            S[r] = share * Lp / (Mg * Lp)
+            S[r, iFz] -= m / (Mg * Lp)
+        S[5, _CP + 1] = 1 / L["clearance"]
+        S[6, _CP + 3] = 1 / L["clearance"]
+        S[7, _X + 2], S[7, _X + 1] = 1, -1
+        S[8, _X + 3], S[8, _X + 4] = 1, -1
+        S[9:15, _XD:_XD + 9] = self.fast.B.T / L["joint_speed"]
+        S[15:21, _G:_G + 6] = np.eye(6) / L["torque"]
+        return S
+
+    def nlp_bounds(self, safety, end_safety=1e-6):
+        """Lower and upper bounds of the constraint vector (points, then the end rows), tightened by
+        ``safety`` on the (scaled) point rows, so that the constraints hold between the points too,
+        and by ``end_safety`` on the touchdown rows (imposed where they apply)."""
+        L = self.limits
+        s = self.s_pts
+        n = s.size
+        lo = np.empty((n, 21))
+        hi = np.empty((n, 21))
+        lo[:, 0], hi[:, 0] = L["min_normal_force"], np.inf
+        lo[:, 1:5], hi[:, 1:5] = 0.0, np.inf
+        prof = (4 * s * (1 - s)) ** 2
+        inner = (s > 0) & (s < 1)
+        lo[:, 5:7] = np.where(inner, prof, -np.inf)[:, None]
+        hi[:, 5:7] = np.inf
+        lo[:, 7:9], hi[:, 7:9] = L["knee_flexion_min"], L["knee_flexion_max"]
+        lo[:, 9:21], hi[:, 9:21] = -1.0, 1.0
+        lo_e = np.array([L["landing_speed"]] * 2 + [-L["landing_vx"]] * 2 + [0.0] * 2 + [L["liftoff_speed"]] * 2
+                        + [L["landing_impulse"]] * 2) / self._end_scale
+        hi_e = np.array([np.inf] * 2 + [L["landing_vx"]] * 2 + [np.inf] * 6) / self._end_scale
+        lo, hi = lo + safety, hi - safety
+        lo_e, hi_e = lo_e + end_safety, hi_e - end_safety
+        lo[:, 7:9] = np.where(np.isfinite(lo[:, 7:9]), lo[:, 7:9], -np.inf)
+        eq = np.zeros(8)
+        return np.concatenate([lo.ravel(), lo_e, eq]), np.concatenate([hi.ravel(), hi_e, eq])
+
+    @property
+    def _end_scale(self):
+        M = self.core.total_mass
+        return np.array([0.1] * 4 + [M * 0.1] * 2 + [0.1] * 2 + [M * 0.1] * 2)
+
+    def _u(self, z):
+        """Point inputs u = (p, p', p'') (n, 18) and their Jacobians U = du/dz (n, 18, nz)."""
+        T = float(z[0])
+        a = self.alpha_of(z).T
+        B0, B1, B2 = self.B
+        P, dP, ddP = B0 @ a, B1 @ a / T, B2 @ a / T ** 2
+        n = P.shape[0]
+        U = np.zeros((n, 18, z.size))
+        U[:, 0:6, 1:] = self.BE[0]
+        U[:, 6:12, 1:] = self.BE[1] / T
+        U[:, 12:18, 1:] = self.BE[2] / T ** 2
+        U[:, 6:12, 0] = -dP / T
+        U[:, 12:18, 0] = -2 * ddP / T
+        return T, P, dP, ddP, U
+
+    def nlp(self, z):
+        """(cost, constraint vector, cost gradient, constraint Jacobian (dense)) at z."""
+        z = np.asarray(z, dtype=float)
+        T, P, dP, ddP, U = self._u(z)
+        V, J = self.core.gait_points(P, dP, ddP, jacobian=True, corner_rates=False)
+        ie = self.iend
+        V[ie], J[ie] = self.core.gait_point(P[ie], dP[ie], ddP[ie], jacobian=True, corner_rates=True)
+        nz = z.size
+        # cost (1/v) sum w G.G
+        G = V[:, _G:_G + 6]
+        cost = float(self.w_pts @ np.einsum("ij,ij->i", G, G)) / self.speed
+        gG = 2 * (self.w_pts[:, None] * G) / self.speed                # d cost / d Gamma_i
+        g_cost_u = np.einsum("ic,icq->iq", gG, J[:, _G:_G + 6])         # (n, 18)
+        grad = np.einsum("iq,iqz->z", g_cost_u, U)
+        # point rows
+        S = self._point_rows()
+        gp = V @ S.T
+        Jp = np.matmul(S @ J, U).reshape(-1, nz)
+        # end rows
+        ge, Jg_u = self._end_rows(V[ie], J[ie])
+        Jg = Jg_u @ U[ie]
+        Jg[10, 0] -= self.speed                                         # ankle x - v T
+        Jg[12:18] -= U[0, 6:12]                                         # - q1..q6 rates at s = 0
+        ge[10] -= self.speed * T
+        ge[12:18] -= dP[0]
+        self._last = (z.copy(), T, P, dP, ddP, U, V, J, S)
+        return cost, np.concatenate([gp.ravel(), ge]), grad, np.vstack([Jp, Jg])
+
+    def _end_rows(self, Ve, Je):
+        """Touchdown rows at the end point's values Ve (44) and their Jacobian Je (44, 18) w.r.t. its
+        (p, p', p''): 10 inequalities (scaled), then the equalities without their linear parts in T
+        and in the start rates (added by the caller): ankle x, ankle z - hp, relabelled Xd+ on q1..q6.
+        Returns (values (18,), Jacobian (18, 18))."""
+        core, p = self.core, self.params
+        Xe, Xde = Ve[_X:_X + 9], Ve[_XD:_XD + 9]
+        dXe, dXde = Je[_X:_X + 9], Je[_XD:_XD + 9]
+        vel, dvel = Ve[_CV:_CV + 4], Je[_CV:_CV + 4]                   # heel vx vz, toe vx vz
+        rows = [-vel[1], -vel[3], vel[0], vel[2]]                      # landing velocity, scuff
+        jrows = [-dvel[1], -dvel[3], dvel[0], dvel[2]]
+        # impact, right flat, left released
+        raw = self.raw
+        Xp, lam, dXp, dlam = impact_derivatives(core, Xe, Xde, 1, "flat", raw)
+        dXp_u = dXp[0] @ dXe[1:7] + dXp[1] @ dXde
+        dlam_u = dlam[0] @ dXe[1:7] + dlam[1] @ dXde
+        heel, toe = _split(lam, p)
+        toe_row = np.array([-p["hp"], p["lp"], 1.0]) / p["Lp"]      # toe = (My - hp Px + lp Pz)/Lp
+        heel_row = np.array([0.0, 1.0, 0.0]) - toe_row
+        rows += [heel, toe]
+        jrows += [heel_row @ dlam_u, toe_row @ dlam_u]
+        # lift-off: rear corners' z velocity after the impact
+        for corner in ("heel", "toe"):
+            A = raw.rows(0, corner, Xe)
+            dv = A[1] @ dXp_u
+            for j in range(6):
+                dA = raw.drows(0, corner, Xe, j + 1)
+                dv = dv + (dA[1] @ Xp) * dXe[j + 1]
+            rows.append(float(A[1] @ Xp))
+            jrows.append(dv)
+        # landing order: the right heel alone / toe alone, normal impulse
+        for corner in ("heel", "toe"):
+            _, lam1, _, dl1 = impact_derivatives(core, Xe, Xde, 1, corner, raw)
+            rows.append(lam1[1])
+            jrows.append(dl1[0][1] @ dXe[1:7] + dl1[1][1] @ dXde)
+        sc = self._end_scale
+        rows = list(np.array(rows) / sc)
+        jrows = list(np.array(jrows) / sc[:, None])
+        # equalities: right ankle at (d, hp); relabelled Xd+ = Xd(0) on q1..q6
+        A, _, c = core.contact_rows(1, "flat", Xe, Xde)
+        rows += [c[0], c[1] - p["hp"]]
+        jrows += [A[0] @ dXe, A[1] @ dXe]
+        from .common import _SWAP
+        Xps, dXps = Xp[_SWAP], dXp_u[_SWAP]
+        for i in _P:
+            rows.append(Xps[i])
+            jrows.append(dXps[i])
+        return np.array(rows), np.array(jrows)
+
+    def hessian(self, z, lam, sigma, h=1e-7):
+        """The Hessian of the Lagrangian sigma cost + lam . g at z (dense, nz x nz).
+
+        Exact in its structure: sum over points of U^T H_i U plus the second derivatives of u in T,
+        H_i the Hessian of the point's Lagrangian in its (p, p', p''): the cost's Gauss-Newton term
+        exactly, and sum nu_k d2 V_k from forward differences of the core's exact Jacobian along the
+        12 directions of (p, p') (V is linear in p''). The touchdown rows' Hessian likewise from
+        differences of their exact Jacobian in the end point's (p, p')."""
+        z = np.asarray(z, dtype=float)
+        if self._last is None or not np.array_equal(self._last[0], z):
+            self.nlp(z)
+        _, T, P, dP, ddP, U, V, J, S = self._last
+        n, nz = P.shape[0], z.size
+        ie = self.iend
+        lam_p = np.asarray(lam[:21 * n]).reshape(n, 21)
+        lam_e = np.asarray(lam[21 * n:])
+        nu = lam_p @ S                                                 # (n, 44)
+        G = V[:, _G:_G + 6]
+        wG = sigma * 2 * (self.w_pts[:, None] * G) / self.speed
+        nu[:, _G:_G + 6] += wG
+        g_u = np.matmul(nu[:, None, :], J)[:, 0, :]                    # gradient of each point's Lagrangian
+        H = np.zeros((n, 18, 18))
+        for k in range(12):
+            Pk, dPk = P.copy(), dP.copy()
+            (Pk if k < 6 else dPk)[:, k % 6] += h
+            _, Jk = self.core.gait_points(Pk, dPk, ddP, jacobian=True, corner_rates=False)
+            H[:, :, k] = np.matmul(nu[:, None, :], Jk - J)[:, 0, :] / h
+        H[:, :12, 12:] = np.transpose(H[:, 12:, :12], (0, 2, 1))
+        H[:, :12, :12] = (H[:, :12, :12] + np.transpose(H[:, :12, :12], (0, 2, 1))) / 2
+        JG = J[:, _G:_G + 6]
+        H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), JG)
+        # touchdown rows
+        ge, Jg = self._end_rows(V[ie], J[ie])
+        g_e = lam_e @ Jg
+        He = np.zeros((18, 18))
+        for k in range(12):
+            Pk, dPk = P[ie].copy(), dP[ie].copy()
+            (Pk if k < 6 else dPk)[k % 6] += h
+            Vk, Jk = self.core.gait_point(Pk, dPk, ddP[ie], jacobian=True, corner_rates=True)
+            He[:, k] = lam_e @ (self._end_rows(Vk, Jk)[1] - Jg) / h
+        He[:12, 12:] = He[12:, :12].T
+        He[:12, :12] = (He[:12, :12] + He[:12, :12].T) / 2
+        H[ie] += He
+        g_u[ie] += g_e
+        Hz = U.reshape(-1, nz).T @ np.matmul(H, U).reshape(-1, nz)
+        # u's own curvature in T: p' = B1 a / T, p'' = B2 a / T^2
+        gdp, gddp = g_u[:, 6:12], g_u[:, 12:18]
+        Hz[0, 0] += float(np.sum(gdp * dP) * 2 / T ** 2 + np.sum(gddp * ddP) * 6 / T ** 2)
+        cross = -(np.einsum("iq,iqz->z", gdp, U[:, 6:12, :]) + 2 * np.einsum("iq,iqz->z", gddp, U[:, 12:18, :])) / T
+        cross[0] = 0.0
+        Hz[0, :] += cross
+        Hz[:, 0] += cross
+        return Hz
+
+class _Raw:
+    """The core's D and contact rows and their directional derivatives through raw ctypes calls
+    with pre-allocated buffers (the touchdown rows call them ~40 times per evaluation)."""
+
+    def __init__(self, core):
+        import ctypes as C
+        from .. import core as _core
+        lib = C.CDLL(str(_core.library_path()))
+        dp, ci = C.c_void_p, C.c_int
+        lib.b7_dynamics_terms.restype = None
+        lib.b7_dynamics_terms.argtypes = [dp] * 6
+        lib.b7_dynamics_terms_dir.restype = ci
+        lib.b7_dynamics_terms_dir.argtypes = [dp] * 5 + [ci, dp, dp, dp, C.c_char_p, C.c_size_t]
+        lib.b7_contact_rows.restype = ci
+        lib.b7_contact_rows.argtypes = [dp, ci, ci] + [dp] * 5
+        lib.b7_contact_rows_dir.restype = ci
+        lib.b7_contact_rows_dir.argtypes = [dp, ci, ci] + [dp] * 7
+        self.lib = lib
+        self.core = core            # keeps the model alive
+        self.m = core.model_address
+        self.reason = C.create_string_buffer(512)
+        self.b = {k: np.zeros(n) for k, n in (("X", 9), ("Xd", 9), ("dX", 9), ("dXd", 9), ("D", 81), ("dD", 81),
+                                              ("A", 27), ("dA", 27), ("ad", 3), ("c", 3), ("H", 9), ("Q", 9))}
+        self.p = {k: v.ctypes.data for k, v in self.b.items()}
+        self.kinds = _core.CONTACTS
+
+    def D(self, X):
+        b, p = self.b, self.p
+        b["X"][:] = X
+        b["Xd"][:] = 0.0
+        self.lib.b7_dynamics_terms(self.m, p["X"], p["Xd"], p["D"], p["H"], p["Q"])
+        return b["D"].reshape(9, 9).copy()
+
+    def dD(self, X, j):
+        """dD along dX = e_j (q_j)."""
+        b, p = self.b, self.p
+        b["X"][:] = X
+        b["Xd"][:] = 0.0
+        b["dX"][:] = 0.0
+        b["dX"][j] = 1.0
+        b["dXd"][:] = 0.0
+        st = self.lib.b7_dynamics_terms_dir(self.m, p["X"], p["Xd"], p["dX"], p["dXd"], 6, p["dD"], None, None,
+                                            self.reason, 512)
+        if st != 0:
+            raise ValueError(self.reason.value.decode())
+        return b["dD"].reshape(9, 9).copy()
+
+    def rows(self, foot, kind, X):
+        b, p = self.b, self.p
+        b["X"][:] = X
+        b["Xd"][:] = 0.0
+        r = self.lib.b7_contact_rows(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["A"], p["ad"], p["c"])
+        return b["A"][:9 * r].reshape(r, 9).copy()
+
+    def drows(self, foot, kind, X, j):
+        """dA along dX = e_j."""
+        b, p = self.b, self.p
+        b["X"][:] = X
+        b["Xd"][:] = 0.0
+        b["dX"][:] = 0.0
+        b["dX"][j] = 1.0
+        b["dXd"][:] = 0.0
+        r = self.lib.b7_contact_rows_dir(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["dX"], p["dXd"],
+                                         p["dA"], p["ad"], p["c"])
+        return b["dA"][:9 * r].reshape(r, 9).copy()
+
+
+def impact_derivatives(core, X, Xm, foot, kind, raw=None):
+    """The plastic impact onto one foot's contact (the other released): Xd+ (9), the impulse (rows),
+    and their exact derivatives: ((dXp/dX[q1..q6] (9, 6), dXp/dXm (9, 9)), (dlam/dX (r, 6),
+    dlam/dXm (r, 9))). The impact solves [D, -A^T; A, 0] [Xd+; lam] = [D Xd-; 0] (the core's b7_impact);
+    its derivatives solve the same matrix with the core's exact dD and dA."""
+    raw = raw or _Raw(core)
+    D = raw.D(X)
+    A = raw.rows(foot, kind, X)
+    r = A.shape[0]
+    K = np.zeros((9 + r, 9 + r))
+    K[:9, :9], K[:9, 9:], K[9:, :9] = D, -A.T, A
+    rhs = np.concatenate([D @ Xm, np.zeros(r)])
+    sol = np.linalg.solve(K, rhs)
+    Xp, lam = sol[:9], sol[9:]
+    R = np.zeros((9 + r, 6 + 9))
+    for j in range(6):
+        dD = raw.dD(X, j + 1)
+        dA = raw.drows(foot, kind, X, j + 1)
+        R[:9, j] = -dD @ (Xp - Xm) + dA.T @ lam
+        R[9:, j] = -dA @ Xp
+    R[:9, 6:] = D
+    dsol = np.linalg.solve(K, R)
+    return Xp, lam, (dsol[:9, :6], dsol[:9, 6:]), (dsol[9:, :6], dsol[9:, 6:])
+
+
+class _IpoptAdapter:
+    """cyipopt's problem interface over :meth:`SplineProblem.nlp`, one evaluation per point z."""
+
+    def __init__(self, prob, cost_scale):
+        self.prob, self.cs = prob, cost_scale
+        self._z = None
+        self.n_eval = 0
+        n = prob.s_pts.size
+        # sparsity: a point's rows depend on T and on the coefficients whose basis is nonzero there
+        nz = prob.nz
+        nc = prob.nc
+        E3 = prob.E.reshape(6, nc, -1)
+        nzb = (np.abs(prob.B[0]) + np.abs(prob.B[1]) + np.abs(prob.B[2])) > 0      # (n, nc)
+        rows, cols = [], []
+        for i in range(n):
+            dep = np.zeros(nz, bool)
+            dep[0] = True
+            dep[1:] = np.einsum("cjk,j->k", E3, nzb[i].astype(float)) > 0
+            cidx = np.nonzero(dep)[0]
+            for r in range(21):
+                rows.append(np.full(cidx.size, 21 * i + r))
+                cols.append(cidx)
+        m0 = 21 * n
+        for r in range(18):
+            rows.append(np.full(nz, m0 + r))
+            cols.append(np.arange(nz))
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+
+    def _eval(self, z):
+        if self._z is None or not np.array_equal(z, self._z):
+            self._v = self.prob.nlp(np.asarray(z, dtype=float))
+            self._z = np.array(z, copy=True)
+            self.n_eval += 1
+        return self._v
+
+    def objective(self, z):
+        return self._eval(z)[0] / self.cs
+
+    def gradient(self, z):
+        return self._eval(z)[2] / self.cs
+
+    def constraints(self, z):
+        return self._eval(z)[1]
+
+    def jacobian(self, z):
+        return self._eval(z)[3][self.rows, self.cols]
+
+    def jacobianstructure(self):
+        return self.rows, self.cols
+
+    def hessianstructure(self):
+        return np.tril_indices(self.prob.nz)
+
+    def hessian(self, z, lagrange, obj_factor):
+        H = self.prob.hessian(z, lagrange, obj_factor / self.cs)
+        return H[np.tril_indices(self.prob.nz)]
+
+
+def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact'):
+    """One IPOPT solve of the transcription from z0: (z, info dict)."""
+    import cyipopt
+    ad = _IpoptAdapter(prob, cost_scale=(0.1 * prob.Mg) ** 2 / prob.speed)
+    cl, cu = prob.nlp_bounds(safety)
+    lb = np.full(prob.nz, -1.6)
+    ub = np.full(prob.nz, 1.6)
+    lb[0], ub[0] = 0.15, 2.5
+    nlp = cyipopt.Problem(n=prob.nz, m=cl.size, problem_obj=ad, lb=lb, ub=ub, cl=cl, cu=cu)
+    for k, v in ((("hessian_approximation", hessian),) + (("tol", tol), ("constr_viol_tol", 1e-10),
+                 ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
+                 ("mu_strategy", "adaptive"), ("sb", "yes"), ("limited_memory_max_history", 20))):
+        nlp.add_option(k, v)
+    z, info = nlp.solve(np.clip(z0, lb, ub))
+    info = dict(info, n_eval=ad.n_eval)
+    return z, info
