@@ -1,50 +1,73 @@
-"""Gait optimisation speed (issue 9): one optimize(knee, speed) per knee, with its default settings
-(SLSQP, finite-difference gradients through the C core, three starts), against the paper's method
-(the simplex, Nelder-Mead, with penalty functions; same starts) measured in the same run.
+"""Gait optimisation speed (issues 9 and 16): the new optimiser (direct transcription, IPOPT with exact
+first derivatives from the C core) against the old one (Bezier degree 5, SLSQP with finite-difference
+gradients, three starts), measured in the same run: one gait (knee, speed) from a cold start, and the
+gait library of each knee (0.1 m/s upwards in steps of 0.05 to the fastest feasible speed).
 
-Target: one optimisation (knee, speed) <= 60 s on a 2-core machine.
+Wall and CPU time are printed: on a shared machine the wall time includes waiting for a core; CPU time
+(this process; numpy/IPOPT run single-threaded here) is what the work costs.
 
-Run: .venv/bin/python benchmarks/bench_gait.py [--speed 0.4] [--knees CK,RK] [--no-simplex]
+Targets (issue 16): one gait <= 1 s, a library <= 60 s, on 2 cores.
+
+Run: .venv/bin/python benchmarks/bench_gait.py [--speed 0.4] [--knees CK,RK] [--no-library]
+     [--old-library] (the old optimiser's library too: ~20 x its one-gait time per knee)
 """
 import argparse
 import os
 import time
 
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")     # one BLAS thread (see examples/gait_ck_vs_rk.py)
+
 from biped7 import gait as G
 
 
-def one(knee, speed, method, **kw):
-    t = time.perf_counter()
-    g = G.optimize(knee, speed, method=method, strict=False, **kw)
-    el = time.perf_counter() - t
-    n_eval = sum(h.get("n_eval", 0) for h in g.history)
-    worst = min(g.scaled_margins, key=g.scaled_margins.get)
-    return g, el, n_eval, worst
+def timed(fn, *a, **kw):
+    t, c = time.perf_counter(), time.process_time()
+    out = fn(*a, **kw)
+    return out, time.perf_counter() - t, time.process_time() - c
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--speed", type=float, default=0.4)
     ap.add_argument("--knees", default="CK,RK")
-    ap.add_argument("--no-simplex", action="store_true")
+    ap.add_argument("--no-library", action="store_true")
+    ap.add_argument("--old-library", action="store_true")
     a = ap.parse_args()
-    print(f"cores: {os.cpu_count()}  speed {a.speed} m/s")
-    print(f"{'knee':4} {'method':12} {'C (N2m2s/m)':>12} {'feasible':>8} {'worst margin':>28} "
-          f"{'time (s)':>9} {'evals':>7}")
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
+    print(f"cores: {os.cpu_count()}  load average {load:.1f}  speed {a.speed} m/s")
+    print(f"{'knee':4} {'method':13} {'C (N2m2s/m)':>12} {'feasible':>8} {'wall (s)':>9} {'CPU (s)':>8} {'evals':>6}")
     for knee in a.knees.split(","):
-        methods = ("slsqp",) if a.no_simplex else ("slsqp", "nelder-mead")
-        rows = {}
-        for m in methods:
-            g, el, nev, worst = one(knee, a.speed, m)
-            rows[m] = (g, el)
-            print(f"{knee:4} {m:12} {g.cost:12.2f} {str(g.feasible):>8} "
-                  f"{worst + ' ' + format(g.margins[worst], '.2g'):>28} {el:9.1f} {nev:7d}", flush=True)
-        if len(rows) == 2:
-            (gs, ts), (gn, tn) = rows["slsqp"], rows["nelder-mead"]
-            print(f"     simplex / SLSQP: cost x{gn.cost / gs.cost:.2f}, time x{tn / ts:.2f}"
-                  f"{'' if gn.feasible else ' (simplex result violates a constraint)'}")
-        print(f"     SLSQP {'meets' if rows['slsqp'][1] <= 60 else 'MISSES'} the 60 s target "
-              f"({rows['slsqp'][1]:.1f} s)")
+        res = {}
+        for m in ("ipopt", "slsqp-bezier"):
+            g, wall, cpu = timed(G.optimize, knee, a.speed, method=m, strict=False)
+            n_eval = sum(h.get("n_eval", 0) for h in g.history)
+            res[m] = (g, wall, cpu)
+            print(f"{knee:4} {m:13} {g.cost:12.2f} {str(g.feasible):>8} {wall:9.1f} {cpu:8.1f} {n_eval:6d}",
+                  flush=True)
+        (gn, wn, cn), (go, wo, co) = res["ipopt"], res["slsqp-bezier"]
+        print(f"     new / old: cost x{gn.cost / go.cost:.3f}, CPU time x{cn / co:.3f} (old {co / cn:.1f} x slower); "
+              f"one gait {'meets' if cn <= 1 else 'MISSES'} the 1 s target ({cn:.1f} s CPU)")
+        if a.no_library:
+            continue
+        lib, wall, cpu = timed(G.library, knee, progress=False)
+        vmax, why = G.fastest(lib)
+        n = len(lib)
+        print(f"     library {knee}: {n} speeds 0.1..{max(lib):.2f} m/s, wall {wall:.1f} s, CPU {cpu:.1f} s "
+              f"({cpu / n:.2f} s CPU a speed); {'meets' if cpu <= 60 else 'MISSES'} the 60 s target; "
+              f"fastest {vmax} m/s; next: {why.constraint if why else '-'}", flush=True)
+        if why is not None:
+            print(f"       {why}")
+        if a.old_library:
+            speeds = [v for v in lib]
+            _, wall_o, cpu_o = timed(lambda: {v: G.optimize(knee, v, method="slsqp-bezier", strict=False)
+                                              for v in speeds})
+            print(f"     old optimiser, same speeds: wall {wall_o:.1f} s, CPU {cpu_o:.1f} s (x{cpu_o / cpu:.1f})")
+        else:
+            print(f"     old optimiser, same {n} speeds (estimate: {n} x its one-gait CPU time): {n * co:.0f} s")
 
 
 if __name__ == "__main__":

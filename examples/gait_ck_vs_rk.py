@@ -1,16 +1,27 @@
-"""Minimum-torque walking, CK against RK knees, at the paper's low speeds (issue 9).
+"""Minimum-torque walking, CK against RK knees, at the paper's low speeds (issues 9 and 16).
 
 For each knee and speed 0.2 .. 0.6 m/s: the periodic single-support gait of least
-C = (1/d) int Gamma^T Gamma dt (biped7.gait.optimize, SLSQP, several starts). Printed and written to
-out/gait_table.md: C, the mechanical cost of transport, peak torques, step length and period; plots
-in out/: cost against speed, one step (angles, torques, ground reaction) for both knees, a stick-figure
-strip; and the paper's simplex with penalties against SLSQP on one case (out/gait_methods.md).
+C = (1/d) int Gamma^T Gamma dt (biped7.gait.optimize: the direct transcription with IPOPT, the
+problem's minimum), and its own optimisation with the knee torques referred to the joint
+(cost='joint': c Gamma2, c Gamma5, c = r1/(r1 + r2) for RK). Printed and written to OUT/gait_table.md:
+both costs, the mechanical cost of transport, peak torques, step length and period; RK against CK
+(OUT/gait_ratios.md); plots in OUT: cost against speed (also docs/gait_cost_vs_speed.png on a full
+run), one step (angles, torques, ground reaction) for both knees, a stick-figure strip; on a full run
+also the cost under mesh refinement (OUT/gait_convergence.md) and the old optimiser (Bezier degree 5,
+SLSQP) against the new one on one case (OUT/gait_methods.md).
 
-Run: .venv/bin/python examples/gait_ck_vs_rk.py [--quick]
+Run: .venv/bin/python examples/gait_ck_vs_rk.py [--quick] [--out DIR]
+(--quick: one speed per knee on a coarse mesh, a few seconds.)
 """
-import sys
+import argparse
+import os
 import time
 from pathlib import Path
+
+# one BLAS thread: the optimiser's small matrices gain nothing from more, and on a shared machine
+# spinning BLAS threads cost several times the work (set before numpy loads)
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
 
 import matplotlib
 matplotlib.use("Agg")
@@ -21,51 +32,62 @@ from tqdm import tqdm  # noqa: E402
 from biped7 import gait as G  # noqa: E402
 from biped7 import plotting  # noqa: E402
 
-OUT = Path(__file__).resolve().parents[1] / "out"
-QUICK = "--quick" in sys.argv
-SPEEDS = (0.2, 0.4, 0.6) if QUICK else (0.2, 0.3, 0.4, 0.5, 0.6)
+ROOT = Path(__file__).resolve().parents[1]
 KNEES = ("CK", "RK")
 JOINTS = ("ankle L", "knee L", "hip L", "hip R", "knee R", "ankle R")
+SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6)
+MESH = {}                     # optimize options (set in main: coarse for --quick)
+OUT = ROOT / "out"
 
 
 def joint_cost(g):
-    """C with the knee motor torques referred to the knee joint (c Gamma2, c Gamma5; c = r1/(r1 + r2)
-    for RK, 1 for CK): what C would be with a knee gear that removes the RK transmission's factor."""
-    from scipy.integrate import simpson
-    c = g.params["r1"] / (g.params["r1"] + g.params["r2"]) if g.knee == "RK" else 1.0
-    Gj = g.Gamma.copy()
-    Gj[:, [1, 4]] *= c
-    return simpson((Gj ** 2).sum(axis=1), x=g.time) / g.step_length
+    """C with the knee torques referred to the knee joint (c Gamma2, c Gamma5) of this gait."""
+    return g.costs["joint"]
 
 
-def table(gaits):
-    head = ("| knee | v (m/s) | C (N²m²s/m) | C, knee torque at the joint | CoT | d (m) | T (s) "
-            "| peak \\|Γ\\| ankle/knee/hip stance | peak \\|Γ\\| hip/knee/ankle swing (N.m) | time (s) |")
-    lines = [head, "|" + "---|" * 10]
+def table(gaits, joint):
+    head = ("| knee | v (m/s) | C (N²m²s/m) | C, knee torque at the joint | min of C at the joint | CoT | d (m) "
+            "| T (s) | peak \\|Γ\\| ankle/knee/hip stance | peak \\|Γ\\| hip/knee/ankle swing (N.m) | time (s) |")
+    lines = [head, "|" + "---|" * 11]
     for (knee, v), g in sorted(gaits.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         pk = g.peak_torques
-        lines.append(f"| {knee} | {v:.1f} | {g.cost:.1f} | {joint_cost(g):.1f} | {g.cost_of_transport:.4f} | "
+        gj = joint.get((knee, v))
+        lines.append(f"| {knee} | {v:.2f} | {g.cost:.2f} | {joint_cost(g):.2f} | "
+                     f"{gj.cost if gj else float('nan'):.2f} | {g.cost_of_transport:.4f} | "
                      f"{g.step_length:.3f} | {g.period:.3f} | {pk[0]:.1f} / {pk[1]:.1f} / {pk[2]:.1f} | "
-                     f"{pk[3]:.1f} / {pk[4]:.1f} / {pk[5]:.1f} | {g.solve_time:.0f} |")
+                     f"{pk[3]:.1f} / {pk[4]:.1f} / {pk[5]:.1f} | {g.solve_time:.1f} |")
     return "\n".join(lines)
 
 
-def plot_costs(gaits):
+def ratios(gaits, joint, speeds):
+    rows = ["| v (m/s) | C_RK / C_CK (motor torques) | C_RK / C_CK (knee torque at the joint, each optimised) |",
+            "|---|---|---|"]
+    for v in speeds:
+        if ("CK", v) in gaits and ("RK", v) in gaits:
+            rj = (joint[("RK", v)].cost / joint[("CK", v)].cost) if ("RK", v) in joint and ("CK", v) in joint \
+                else float("nan")
+            rows.append(f"| {v:.2f} | {gaits['RK', v].cost / gaits['CK', v].cost:.3f} | {rj:.3f} |")
+    return "\n".join(rows)
+
+
+def plot_costs(gaits, joint, speeds, path):
     fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-    for knee, mk in zip(KNEES, ("o-", "s--")):
-        v = [s for s in SPEEDS if (knee, s) in gaits]
-        axs[0].plot(v, [gaits[knee, s].cost for s in v], mk, label=knee)
+    for knee, mk, col in zip(KNEES, ("o-", "s-"), ("tab:blue", "tab:orange")):
+        v = [s for s in speeds if (knee, s) in gaits]
+        axs[0].plot(v, [gaits[knee, s].cost for s in v], mk, color=col, label=f"{knee}, motor torques")
+        vj = [s for s in speeds if (knee, s) in joint]
         if knee == "RK":
-            axs[0].plot(v, [joint_cost(gaits[knee, s]) for s in v], "s:", color="tab:orange", alpha=0.7,
-                        label="RK, knee torque at the joint (c Γ)")
-        axs[1].plot(v, [gaits[knee, s].cost_of_transport for s in v], mk, label=knee)
+            axs[0].plot(vj, [joint[knee, s].cost for s in vj], "s:", color=col, alpha=0.8,
+                        label="RK, knee torque at the joint (c Γ), optimised")
+        axs[1].plot(v, [gaits[knee, s].cost_of_transport for s in v], mk, color=col, label=knee)
     axs[0].set_ylabel("C = (1/d) ∫ Γ·Γ dt  (N² m² s / m)")
     axs[1].set_ylabel("mechanical cost of transport")
+    axs[0].set_title("minimum-torque gaits (IPOPT, converged mesh)", fontsize=10)
     for ax in axs:
         ax.set_xlabel("speed (m/s)")
         ax.grid(alpha=0.3)
-        ax.legend()
-    return plotting._save(fig, OUT / "gait_cost_vs_speed.png")
+        ax.legend(fontsize=8, loc="upper left")
+    return plotting._save(fig, path)
 
 
 def plot_step(gaits, v):
@@ -102,10 +124,8 @@ def plot_strip(gaits, v):
         if g is None:
             continue
         res = g.result()
-        core = plotting._core(knee, g.params)
-        # two steps: the second is the first relabelled (legs swap colours) and moved by d
         for k, i in enumerate(np.linspace(0, len(res) - 1, 7).astype(int)):
-            plotting.StickFigure(ax, core, res[i], alpha=0.3 + 0.7 * k / 6, show_com=False, lw=2)
+            plotting.StickFigure(ax, res[i], alpha=0.3 + 0.7 * k / 6, show_com=False, lw=2)
         ax.plot(res["xCoM"], res["zCoM"], "k:", lw=1)
         ax.plot(res["xHeelR"], res["zHeelR"], color=plotting.RIGHT, lw=0.8)
         ax.plot(res["xToeR"], res["zToeR"], color=plotting.RIGHT, lw=0.8, ls="--")
@@ -119,39 +139,71 @@ def plot_strip(gaits, v):
 
 
 def methods(knee="RK", v=0.4):
-    """SLSQP (gradients, constraints exact) against the simplex with penalties, same starts."""
-    rows = ["| method | C (N²m²s/m) | feasible | worst margin | time (s) |", "|---|---|---|---|---|"]
-    for method in ("slsqp", "nelder-mead"):
+    """The old optimiser (Bezier degree 5, SLSQP with finite differences, three starts) against the new
+    one (transcription, IPOPT), the same problem."""
+    rows = ["| method | C (N²m²s/m) | feasible | smallest margin | time (s) |", "|---|---|---|---|---|"]
+    for method in ("slsqp-bezier", "ipopt"):
         t = time.perf_counter()
-        g = G.optimize(knee, v, method=method, strict=False, maxfev=20000)
+        g = G.optimize(knee, v, method=method, strict=False)
         el = time.perf_counter() - t
-        worst = min(g.scaled_margins, key=g.scaled_margins.get)
-        rows.append(f"| {method} | {g.cost:.1f} | {g.feasible} | {worst} {g.margins[worst]:.2g} | {el:.1f} |")
+        worst = min(g.margins, key=g.margins.get)
+        rows.append(f"| {method} | {g.cost:.2f} | {g.feasible} | {worst} {g.margins[worst]:.2g} | {el:.1f} |")
     return "\n".join(rows)
 
 
-def main():
-    OUT.mkdir(exist_ok=True)
-    gaits = {}
-    bar = tqdm([(k, v) for v in SPEEDS for k in KNEES], desc="gaits")
+def convergence(knee="RK", v=0.3, meshes=(6, 12, 24)):
+    """The minimum under mesh refinement: each mesh started from the previous one's gait."""
+    rows = ["| intervals | unknowns | C (N²m²s/m) | change from the previous mesh | time (s) |", "|---|---|---|---|---|"]
+    prev = None
+    for n in meshes:
+        g = G.optimize(knee, v, intervals=n, guess=prev)
+        ch = "" if prev is None else f"{100 * (g.cost - prev.cost) / prev.cost:+.3f} %"
+        rows.append(f"| {n} | {6 * (n + 5) - 6:d} | {g.cost:.3f} | {ch} | {g.solve_time:.1f} |")
+        prev = g
+    return "\n".join(rows)
+
+
+def main(argv=None):
+    global OUT
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="one speed per knee on a coarse mesh (seconds)")
+    ap.add_argument("--out", type=Path, default=ROOT / "out", help="output directory (default: out/)")
+    a = ap.parse_args(argv)
+    OUT = a.out
+    OUT.mkdir(parents=True, exist_ok=True)
+    speeds = (0.4,) if a.quick else SPEEDS
+    mesh = dict(intervals=6, nodes=3) if a.quick else {}
+    gaits, joint = {}, {}
+    bar = tqdm([(k, v) for v in speeds for k in KNEES], desc="gaits")
     for knee, v in bar:
         bar.set_postfix_str(f"{knee} {v} m/s")
         try:
-            gaits[knee, v] = G.optimize(knee, v)
+            # all three default starts (not only the first that succeeds): the least of their minima
+            d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))
+            starts = [d0] if a.quick else [d0, 0.8 * d0, 1.25 * d0]
+            gaits[knee, v] = g = G.optimize(knee, v, starts=starts, **mesh)
+            joint[knee, v] = g if knee == "CK" else G.optimize(knee, v, cost="joint", guess=g, **mesh)
         except G.GaitInfeasible as e:
             print(f"{knee} {v} m/s: {e}")
     for g in gaits.values():
         print(g.summary(), f"[{g.solve_time:.1f} s]")
-    tab = table(gaits)
+    tab = table(gaits, joint)
+    rat = ratios(gaits, joint, speeds)
     print(tab)
+    print(rat)
     (OUT / "gait_table.md").write_text(tab + "\n")
-    print(plot_costs(gaits))
+    (OUT / "gait_ratios.md").write_text(rat + "\n")
+    print(plot_costs(gaits, joint, speeds, OUT / "gait_cost_vs_speed.png"))
+    if not a.quick:
+        print(plot_costs(gaits, joint, speeds, ROOT / "docs" / "gait_cost_vs_speed.png"))
     print(plot_step(gaits, 0.4))
     print(plot_strip(gaits, 0.4))
-    import pickle
-    with open(OUT / "gaits.pkl", "wb") as f:
-        pickle.dump({k: g for k, g in gaits.items()}, f)
-    if not QUICK:
+    for (knee, v), g in gaits.items():
+        g.save(OUT / f"gait_{knee}_{v:.2f}.npz")
+    if not a.quick:
+        c = convergence()
+        print(c)
+        (OUT / "gait_convergence.md").write_text(c + "\n")
         m = methods()
         print(m)
         (OUT / "gait_methods.md").write_text(m + "\n")

@@ -41,7 +41,9 @@ def test_closed_loop_first_step_and_its_impact(gait, walked):
     # the first touchdown: the right foot, at the designed time, landing flat (both corners)
     assert td[0][1] == "right"
     assert abs(td[0][0] - gait.period) < 1e-3
-    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-9]
+    # the designed landing is flat, heel and toe at once; in closed loop one corner touches first and
+    # the other follows within microseconds (the landing_order constraint keeps either order pushing)
+    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-4]
     assert set(ev["corner"][ev["foot"] == "right"]) == {"heel", "toe"}
     assert np.all(ev["impulse"][(ev["foot"] == "right")] >= 0)
     # over the whole first step the feedback keeps the motion on the design

@@ -53,23 +53,26 @@ fine grid where the worst points are added to the grid and the problem solved ag
 ============================  ==================================================================
 
 :func:`optimize` returns a :class:`Gait` whose ``margins`` holds the smallest slack of each (>= 0 when
-met); a request that cannot be met raises :class:`GaitInfeasible` naming the violated constraint.
-Solver: SLSQP with finite-difference gradients through the C core, several starts; the paper's
-simplex (Nelder-Mead) with penalty functions is ``method='nelder-mead'``.
+met); a request that cannot be met raises :class:`GaitInfeasible` naming the violated constraint and
+what to relax. Solver (default ``method='ipopt'``, :mod:`.transcription`): the coordinates as B-splines
+on a mesh of the phase, IPOPT with exact first derivatives from the C core; the Bezier family above
+with SLSQP (finite differences) is ``method='slsqp-bezier'``, the paper's simplex (Nelder-Mead) with
+penalty functions ``method='nelder-mead'``. :func:`library`: the gaits of many speeds by continuation.
 
 **Layout of the package** (one concern a module): :mod:`.common` (coordinates, limits, relabelling,
-Bezier basis, :class:`GaitInfeasible`), :mod:`.dynamics` (the C core's inverse dynamics and contact rows
+Bezier basis, :class:`GaitInfeasible`), :mod:`.transcription` (the B-spline transcription and IPOPT), :mod:`.dynamics` (the C core's inverse dynamics and contact rows
 with pre-allocated buffers; :func:`consistent_impact`), :mod:`.problem` (unknowns, cost, constraints),
-:mod:`.solve` (:func:`optimize`), :mod:`.result` (:class:`Gait`, :func:`load`), :mod:`.control`
+:mod:`.solve` (:func:`optimize`), :mod:`.library` (:func:`library`), :mod:`.result` (:class:`Gait`, :func:`load`), :mod:`.control`
 (:class:`GaitController`), :mod:`.walking` (:func:`walk`, :func:`step_errors`, :func:`tracking_errors`).
 """
 from .common import COORDS, DEFAULT_LIMITS, PERIODIC_TOL, GaitInfeasible, bernstein, relabel
 from .control import GaitController
 from .dynamics import consistent_impact
+from .library import fastest, library
 from .result import FORMAT_VERSION, Gait, load
 from .solve import optimize
 from .walking import step_errors, tracking_errors, walk
 
-__all__ = ["optimize", "walk", "Gait", "GaitInfeasible", "GaitController", "consistent_impact", "relabel",
+__all__ = ["optimize", "library", "fastest", "walk", "Gait", "GaitInfeasible", "GaitController", "consistent_impact", "relabel",
            "bernstein", "load", "step_errors", "tracking_errors", "DEFAULT_LIMITS", "COORDS", "PERIODIC_TOL",
            "FORMAT_VERSION"]

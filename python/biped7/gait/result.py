@@ -26,7 +26,8 @@ class Gait:
     design q1..q6 as a B-spline of that degree in s = t/T with the clamped knot vector ``knots`` and the
     coefficients ``alpha`` (6, n); a Bezier design of degree M (``method='slsqp-bezier'``) is the case
     knots = M+1 zeros and M+1 ones, alpha its Bezier coefficients (6, M+1). method, solve_time (s),
-    params, limits.
+    params, limits; objective ('motor' or 'joint': the minimised cost, whose value ``cost`` is) and costs
+    (both, N^2.m^2.s/m; 'joint' refers the knee torques to the joint, c Gamma2, c Gamma5).
     """
     knee: str
     speed: float
@@ -54,6 +55,8 @@ class Gait:
     history: list = field(default_factory=list)
     scaled_margins: dict = field(default_factory=dict)
     knots: np.ndarray = None
+    objective: str = "motor"
+    costs: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.knots is None:      # a Bezier design: the B-spline without interior knots
@@ -86,7 +89,8 @@ class Gait:
     def result(self, n=None):
         """The designed step as a numpy structured array with the columns of a :func:`biped7.simulate`
         result that describe it (time, q0..zH, dq0..dzH, ddq0..ddzH, Gamma1..6, FxL FzL MyL (FxR..
-        zero), xCoPL, th1..th6, dth1..dth6, the sole corners, xCoM zCoM): plotting helpers take it."""
+        zero), xCoPL, th1..th6, dth1..dth6, the sole corners, knees and ankles, xCoM zCoM, xCoMTrunk
+        zCoMTrunk): plotting helpers (biped7.plotting.StickFigure) take it."""
         if n is None:
             t, X, Xd, Xdd, Gam, F = self.time, self.X, self.Xd, self.Xdd, self.Gamma, self.F
         else:
@@ -97,7 +101,8 @@ class Gait:
                  + ["FxL", "FzL", "MyL", "FxR", "FzR", "MyR", "xCoPL"]
                  + [f"th{i}" for i in range(1, 7)] + [f"dth{i}" for i in range(1, 7)]
                  + ["xHeelL", "zHeelL", "xToeL", "zToeL", "xHeelR", "zHeelR", "xToeR", "zToeR",
-                    "xCoM", "zCoM"])
+                    "xCoM", "zCoM", "xCoMTrunk", "zCoMTrunk"]
+                 + [f"{a}{pt}{sd}" for pt in ("Knee", "Ankle") for sd in "LR" for a in "xz"])
         out = np.zeros(len(t), dtype=[(k, float) for k in names])
         out["time"] = t
         for i, x in enumerate(_core.X_NAMES):
@@ -111,9 +116,10 @@ class Gait:
             for i in range(6):
                 out[f"th{i + 1}"][j], out[f"dth{i + 1}"][j] = k["th"][i], k["dth"][i]
             for f, sd in ((0, "L"), (1, "R")):
-                out["xHeel" + sd][j], out["zHeel" + sd][j] = k["heel"][f]
-                out["xToe" + sd][j], out["zToe" + sd][j] = k["toe"][f]
+                for pt, key in (("Heel", "heel"), ("Toe", "toe"), ("Knee", "knee"), ("Ankle", "ankle")):
+                    out["x" + pt + sd][j], out["z" + pt + sd][j] = k[key][f]
             out["xCoM"][j], out["zCoM"][j] = k["com"]
+            out["xCoMTrunk"][j], out["zCoMTrunk"][j] = k["com_trunk"]
         return out
 
     def save(self, path):

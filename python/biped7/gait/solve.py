@@ -227,7 +227,9 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
     wq = np.tile(w / 2 / N, N)
     rq = prob.evaluate(alpha, T, sq)
     Gq, dthq = rq["Gamma"], rq["Xd"] @ prob.fast.B
-    cost = T * float(wq @ np.einsum("ij,ij->i", Gq, Gq)) / d
+    from .transcription import COSTS, cost_weights
+    costs = {k: T * float(wq @ (Gq * Gq @ cost_weights(k, prob.knee, prob.params))) / d for k in COSTS}
+    cost = costs[prob.cost_kind]
     cot = T * float(wq @ np.abs(Gq * dthq).sum(axis=1)) / (prob.Mg * d)
     X, Xd = out["X"], out["Xd"]
     start = {n: float(X[0, i]) for i, n in enumerate(_core.X_NAMES)}
@@ -240,14 +242,15 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
                 time=s * T, X=X, Xd=Xd, Xdd=out["Xdd"], Gamma=out["Gamma"], F=out["F"][:, :3],
                 start=start, margins=margins, impact=imp, degree=prob.degree, alpha=alpha,
                 method="ipopt", solve_time=elapsed, params=dict(prob.params), limits=dict(prob.limits),
-                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"], knots=prob.t.copy())
+                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"], knots=prob.t.copy(),
+                objective=prob.cost_kind, costs=costs)
 
 
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
-                    maxiter, safety, tol, progress, t0):
+                    maxiter, safety, tol, progress, t0, cost):
     from .problem import _Problem
     from .transcription import SplineProblem, solve_ipopt
-    prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes)
+    prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes, cost)
     s_fine = np.linspace(0.0, 1.0, fine)
     old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
     default = starts is None
@@ -272,14 +275,18 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         try:
             z = make()
             nit = 0
-            for rnd in range(refine + 1):
-                z, info = solve_ipopt(prob, z, safety=safety, tol=tol, max_iter=maxiter)
+            sf = safety
+            for rnd in range(refine + 2):
+                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter)
                 nit += int(info.get("n_eval", 0))
                 margins, ptmin, _ = _worst(prob, z, s_fine)
                 bad = s_fine[ptmin < 0]
-                if bad.size == 0 or rnd == refine:
+                if bad.size == 0 or rnd == refine + 1:
                     break
-                prob.set_points(np.concatenate([prob.s_pts, bad[:: max(1, bad.size // 12)]]))
+                if rnd == refine:
+                    sf = 10 * safety    # still violated between the points: one more solve, more slack
+                # the fine phases where a point constraint is violated join the constraint points
+                prob.set_points(np.concatenate([prob.s_pts, bad[:: max(1, bad.size // 40)]]))
         except (_core.CoreError, ValueError) as e:
             history.append({"start": d, "error": str(e)})
             continue
@@ -309,7 +316,7 @@ def _bezier_guess(old, d):
 
 def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=4, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
-             maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4):
+             maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor"):
     """A minimum-torque periodic gait of the knee design at the walking speed.
 
     Parameters
@@ -343,7 +350,8 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
         Samples of the returned gait's time, X, Xd, Gamma.
     fine, refine : int
         After a solve, the constraints are checked at ``fine`` phases; the worst points where one is
-        violated are added to the constraint points and the solve repeated, up to ``refine`` times.
+        violated are added to the constraint points and the solve repeated, up to ``refine`` times
+        ('ipopt': then once more with 10 x ``safety``).
     maxiter : int, optional
         Iterations of one solve (default 300 for IPOPT, 150 for SLSQP).
     safety : float, optional
@@ -354,6 +362,12 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     strict : bool
         Raise :class:`GaitInfeasible` when the best gait violates a constraint (default); else return
         it with ``feasible`` False.
+
+    cost : 'motor' (default) or 'joint'
+        The minimised cost: 'motor' C = (1/d) int Gamma.Gamma dt of the motor torques; 'joint' the same
+        with the knee torques referred to the knee joint (c Gamma2, c Gamma5; c = r1/(r1 + r2) for RK,
+        1 for CK), its own optimisation ('ipopt' only). The gait's ``cost`` is the minimised one,
+        ``costs`` holds both.
 
     Returns
     -------
@@ -367,10 +381,12 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     """
     t0 = _time.perf_counter()
     speed = _check_request(knee, speed, params, limits, method, starts, degree)
+    if cost not in ("motor", "joint") or (cost != "motor" and method != "ipopt"):
+        raise ValueError(f"cost = {cost!r}: must be 'motor' or 'joint' ('joint' with method='ipopt')")
     if method == "ipopt":
         gait, prob = _optimize_ipopt(knee, speed, params, 5 if degree is None else degree, limits, intervals,
                                      nodes, starts, guess, n_out, fine, refine, 300 if maxiter is None else maxiter,
-                                     1e-3 if safety is None else safety, tol, progress, t0)
+                                     1e-3 if safety is None else safety, tol, progress, t0, cost)
         if strict and not gait.feasible:
             raise _infeasible(knee, speed, gait, prob)
         return gait

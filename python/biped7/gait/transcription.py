@@ -36,6 +36,20 @@ _SWAP6 = np.array([3, 2, 1, 0, 4, 5])      # q1..q6 at s = 0 from q1..q6 at s = 
 _X, _XD, _XDD, _G, _F, _CP, _CV = 0, 9, 18, 27, 33, 36, 40
 
 
+COSTS = ("motor", "joint")
+
+
+def cost_weights(cost, knee, params):
+    """Weights of Gamma1..6 squared in the cost: 'motor' all 1 (C = (1/d) int Gamma.Gamma dt);
+    'joint' the knee torques referred to the knee joint, c Gamma2 and c Gamma5 (c = r1/(r1 + r2) for RK,
+    the transmission of the rolling knee; 1 for CK)."""
+    w = np.ones(6)
+    if cost == "joint" and knee == "RK":
+        c = params["r1"] / (params["r1"] + params["r2"])
+        w[[1, 4]] = c * c
+    return w
+
+
 def knots(degree, intervals):
     """Clamped uniform knot vector on [0, 1] of a spline of the degree on that many intervals."""
     k, N = int(degree), int(intervals)
@@ -56,19 +70,23 @@ class SplineProblem(_Problem):
     """The gait problem with B-spline coordinates: the old problem's constraint definitions (its
     ``terms`` gives the natural margins at any phases), the new transcription's unknowns."""
 
-    def __init__(self, knee, speed, params, degree, limits, intervals, nodes):
+    def __init__(self, knee, speed, params, degree, limits, intervals, nodes, cost="motor"):
         if int(intervals) != intervals or intervals < 1:
             raise ValueError(f"intervals = {intervals!r}: must be an integer >= 1")
         if int(nodes) != nodes or nodes < 2:
             raise ValueError(f"nodes = {nodes!r}: must be an integer >= 2")
         if int(degree) != degree or degree < 3:
             raise ValueError(f"degree = {degree!r}: must be an integer >= 3 (spline degree)")
+        if cost not in COSTS:
+            raise ValueError(f"cost = {cost!r}: must be one of {', '.join(map(repr, COSTS))}")
+        self.cost_kind = cost
         self.intervals, self.nodes = int(intervals), int(nodes)
         self.t = knots(degree, intervals)
         self.nc = len(self.t) - int(degree) - 1
         # the old problem's set-up (limits checked there); its Bezier grid is not used
         super().__init__(knee, speed, params, 4, limits, n_grid=3, n_quad=4)
         self.degree = int(degree)
+        self.cw = cost_weights(cost, knee, self.params)
         nc = self.nc
         mask = np.zeros((6, nc), bool)
         mask[:, 1:] = True
@@ -159,7 +177,7 @@ class SplineProblem(_Problem):
         N = self.intervals
         s = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
         G = self.evaluate(self.alpha_of(z), z[0], s)["Gamma"]
-        return float(np.tile(w / 2 / N, N) @ np.einsum("ij,ij->i", G, G)) / self.speed
+        return float(np.tile(w / 2 / N, N) @ (G * G @ self.cw)) / self.speed
 
     # ---- the NLP -------------------------------------------------------------------------------
     def _point_rows(self):
@@ -244,8 +262,8 @@ class SplineProblem(_Problem):
         nz = z.size
         # cost (1/v) sum w G.G
         G = V[:, _G:_G + 6]
-        cost = float(self.w_pts @ np.einsum("ij,ij->i", G, G)) / self.speed
-        gG = 2 * (self.w_pts[:, None] * G) / self.speed                # d cost / d Gamma_i
+        cost = float(self.w_pts @ (G * G @ self.cw)) / self.speed
+        gG = 2 * (self.w_pts[:, None] * G * self.cw) / self.speed      # d cost / d Gamma_i
         g_cost_u = np.einsum("ic,icq->iq", gG, J[:, _G:_G + 6])         # (n, 18)
         grad = np.einsum("iq,iqz->z", g_cost_u, U)
         # point rows
@@ -329,7 +347,7 @@ class SplineProblem(_Problem):
         lam_e = np.asarray(lam[21 * n:])
         nu = lam_p @ S                                                 # (n, 44)
         G = V[:, _G:_G + 6]
-        wG = sigma * 2 * (self.w_pts[:, None] * G) / self.speed
+        wG = sigma * 2 * (self.w_pts[:, None] * G * self.cw) / self.speed
         nu[:, _G:_G + 6] += wG
         g_u = np.matmul(nu[:, None, :], J)[:, 0, :]                    # gradient of each point's Lagrangian
         H = np.zeros((n, 18, 18))
@@ -341,7 +359,7 @@ class SplineProblem(_Problem):
         H[:, :12, 12:] = np.transpose(H[:, 12:, :12], (0, 2, 1))
         H[:, :12, :12] = (H[:, :12, :12] + np.transpose(H[:, :12, :12], (0, 2, 1))) / 2
         JG = J[:, _G:_G + 6]
-        H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), JG)
+        H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), self.cw[None, :, None] * JG)
         # touchdown rows
         ge, Jg = self._end_rows(V[ie], J[ie])
         g_e = lam_e @ Jg
@@ -355,6 +373,7 @@ class SplineProblem(_Problem):
         He[:12, :12] = (He[:12, :12] + He[:12, :12].T) / 2
         H[ie] += He
         g_u[ie] += g_e
+        g_u[0, 6:12] -= lam_e[12:18]          # the periodicity rows' - p'(0): linear in u, curved in T
         Hz = U.reshape(-1, nz).T @ np.matmul(H, U).reshape(-1, nz)
         # u's own curvature in T: p' = B1 a / T, p'' = B2 a / T^2
         gdp, gddp = g_u[:, 6:12], g_u[:, 12:18]

@@ -1,0 +1,200 @@
+"""The new gait optimiser (issue 16): its exact derivatives against finite differences and against
+the core's own inverse dynamics and impact, the minimum under mesh refinement, an independent
+optimiser started from its solution, and libraries by continuation. CI-size meshes throughout."""
+import numpy as np
+import pytest
+
+from biped7 import gait as G
+from biped7.core import Core
+from biped7.gait import transcription as TR
+from biped7.gait.common import bernstein
+
+
+def _state(rng):
+    p = np.array([-0.25, -0.2, 0.3, 0.1, -0.05, -0.05]) + 0.05 * rng.standard_normal(6)
+    return p, rng.standard_normal(6), rng.standard_normal(6)
+
+
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_gait_point_is_the_core_inverse_dynamics_and_its_jacobian_the_derivative(knee):
+    """b7_gait_point: the stance foot held flat at (0, hp) (the core's contact rows), the torques
+    those of Core.inverse_dynamics (its general SVD route), the corners those of Core.kinematics;
+    every Jacobian column equal to central differences of the values."""
+    core = Core(knee)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        p, dp, ddp = _state(rng)
+        v, J = core.gait_point(p, dp, ddp)
+        X, Xd, Xdd = v[:9], v[9:18], v[18:27]
+        assert np.array_equal(X[1:7], p) and X[0] == 0
+        A, drift, c = core.contact_rows("left", "flat", X, Xd)
+        assert np.allclose(c, [0.0, core.params["hp"], 0.0], atol=1e-14)
+        assert np.max(np.abs(A @ Xd)) < 1e-13 and np.max(np.abs(A @ Xdd + drift)) < 1e-12
+        Gam, F, res, info = core.inverse_dynamics(X, Xd, Xdd, "flat", "none")
+        assert info["unique"] and np.max(np.abs(res)) < 1e-9
+        assert np.allclose(v[27:33], Gam, atol=1e-9) and np.allclose(v[33:36], F[:3], atol=1e-8)
+        k = core.kinematics(X, Xd)
+        assert np.allclose(v[36:40], np.concatenate([k["heel"][1], k["toe"][1]]), atol=1e-14)
+        for j, corner in enumerate(("heel", "toe")):
+            Ac, _, _ = core.contact_rows("right", corner, X, Xd)
+            assert np.allclose(v[40 + 2 * j:42 + 2 * j], Ac @ Xd, atol=1e-13)
+        u = np.concatenate([p, dp, ddp])
+        num = np.empty_like(J)
+        h = 1e-6
+        for i in range(18):
+            a, b = u.copy(), u.copy()
+            a[i] += h
+            b[i] -= h
+            num[:, i] = (core.gait_point(a[:6], a[6:12], a[12:], False)[0]
+                         - core.gait_point(b[:6], b[6:12], b[12:], False)[0]) / (2 * h)
+        assert np.max(np.abs(J - num) / (1 + np.abs(num))) < 1e-6
+
+
+def test_gait_point_refuses_nan():
+    with pytest.raises(ValueError, match="q3"):
+        Core("RK").gait_point([0, 0, np.nan, 0, 0, 0], np.zeros(6), np.zeros(6))
+
+
+def test_impact_derivatives_are_the_core_impact_and_its_derivative():
+    core = Core("RK")
+    rng = np.random.default_rng(5)
+    X = np.zeros(9)
+    X[1:7] = [-0.3, -0.25, 0.3, 0.1, 0.0, -0.05]
+    Xm = rng.standard_normal(9)
+    for kind, cols in (("flat", slice(3, 6)), ("heel", slice(3, 5)), ("toe", slice(3, 5))):
+        Xp, lam, dXp, dlam = TR.impact_derivatives(core, X, Xm, 1, kind)
+        Xp_core, imp = core.impact(X, Xm, "none", kind)
+        assert np.allclose(Xp, Xp_core, atol=1e-12) and np.allclose(lam, imp[cols], atol=1e-10)
+        h = 1e-6
+        for j in range(6):
+            e = np.zeros(9)
+            e[j + 1] = h
+            a, b = core.impact(X + e, Xm, "none", kind), core.impact(X - e, Xm, "none", kind)
+            assert np.allclose(dXp[0][:, j], (a[0] - b[0]) / (2 * h), atol=1e-6)
+            assert np.allclose(dlam[0][:, j], (a[1][cols] - b[1][cols]) / (2 * h), atol=1e-5)
+        for j in range(9):
+            e = np.zeros(9)
+            e[j] = h
+            a, b = core.impact(X, Xm + e, "none", kind), core.impact(X, Xm - e, "none", kind)
+            assert np.allclose(dXp[1][:, j], (a[0] - b[0]) / (2 * h), atol=1e-6)
+
+
+def test_nlp_gradient_jacobian_and_hessian_against_differences():
+    """The transcription's cost gradient, constraint Jacobian and Lagrangian Hessian (what IPOPT is
+    given) against central differences of its values and of its exact gradient."""
+    prob = TR.SplineProblem("RK", 0.4, None, 5, None, 2, 3)
+    from biped7.gait.problem import _Problem
+    old = _Problem("RK", 0.4, None, 5, None, n_grid=3, n_quad=4)
+    zb = old.guess(0.32)
+    z = prob.from_bezier(old.alpha_of(zb), zb[0])
+    z = z + 0.01 * np.random.default_rng(0).standard_normal(z.size)
+    cost, g, grad, J = prob.nlp(z)
+    h = 1e-6
+    numg, numJ = np.empty_like(grad), np.empty_like(J)
+    for k in range(z.size):
+        a, b = z.copy(), z.copy()
+        a[k] += h
+        b[k] -= h
+        ca, ga, _, _ = prob.nlp(a)
+        cb, gb, _, _ = prob.nlp(b)
+        numg[k], numJ[:, k] = (ca - cb) / (2 * h), (ga - gb) / (2 * h)
+    assert np.max(np.abs(grad - numg)) < 1e-6 * np.max(np.abs(numg))
+    assert np.max(np.abs(J - numJ) / (1 + np.abs(numJ))) < 1e-6
+    lam = np.random.default_rng(1).standard_normal(g.size)
+    H = prob.hessian(z, lam, 0.3)
+
+    def gl(x):
+        _, _, gr, Jx = prob.nlp(x)
+        return 0.3 * gr + Jx.T @ lam
+    numH = np.empty_like(H)
+    for k in range(z.size):
+        a, b = z.copy(), z.copy()
+        a[k] += h
+        b[k] -= h
+        numH[:, k] = (gl(a) - gl(b)) / (2 * h)
+    assert np.allclose(H, H.T)
+    assert np.max(np.abs(H - numH)) < 1e-5 * np.max(np.abs(numH))
+
+
+def test_the_minimum_converges_under_mesh_refinement():
+    """Doubling the mesh (8 -> 16 intervals; 16 contains 8: uniform knot insertion) changes the
+    minimum by less than 0.5 %, and not upwards beyond the solver's tolerance; both feasible on the
+    fine grid (401 phases)."""
+    g6 = G.optimize("RK", 0.3, intervals=8, nodes=3)
+    g12 = G.optimize("RK", 0.3, intervals=16, nodes=3, guess=g6)
+    assert g6.feasible and g12.feasible
+    assert all(v >= 0 for v in g12.margins.values())
+    assert abs(g12.cost - g6.cost) < 0.005 * g6.cost
+    assert g12.cost <= g6.cost * (1 + 1e-3)
+
+
+def test_an_independent_optimiser_from_the_solution_finds_nothing_cheaper():
+    """The old optimiser's problem (Bezier polynomials of degree 9: another family, its own constraint
+    grid and refinement) solved by SLSQP started from the new optimum: any feasible gait it finds
+    costs at least 99 % of the new optimum."""
+    from biped7.gait.problem import _Problem
+    from biped7.gait.solve import _slsqp, _worst
+    new = G.optimize("CK", 0.4, intervals=8, nodes=3)
+    M = 9
+    prob = _Problem("CK", 0.4, None, M, None, n_grid=41, n_quad=40)
+    s = np.linspace(0, 1, 200)
+    B = bernstein(M, s)[0]
+    # free coefficients z[1:] -> alpha (alpha_of is linear in them): least squares on the design
+    cols = []
+    for k in range(prob.nz - 1):
+        e = np.zeros(prob.nz)
+        e[1 + k] = 1.0
+        cols.append((B @ prob.alpha_of(e).T).ravel())
+    zc = np.linalg.lstsq(np.array(cols).T, new.reference(s)[0].ravel(), rcond=None)[0]
+    z0 = np.concatenate([[new.period], zc])
+    z, res, _ = _slsqp(prob, z0, 1e-4, (0.1 * prob.Mg) ** 2, 80)
+    margins = _worst(prob, z, np.linspace(0, 1, 401))[0]
+    cost = prob.terms(z)[0]
+    if all(v >= 0 for v in margins.values()):
+        assert cost >= 0.99 * new.cost, (cost, new.cost)
+    # and the fitted start itself is not cheaper than the new optimum by more than that either
+    m0 = _worst(prob, z0, np.linspace(0, 1, 401))[0]
+    if all(v >= 0 for v in m0.values()):
+        assert prob.terms(z0)[0] >= 0.99 * new.cost
+
+
+def test_library_continues_from_the_neighbour():
+    """Each speed starts from the slower neighbour's gait and reaches the same minimum as a cold
+    start (1e-3), with fewer evaluations; a speed without a gait is kept as its GaitInfeasible."""
+    opts = dict(intervals=6, nodes=3)
+    lib = G.library("CK", [0.35, 0.3, 3.5], progress=False, **opts)
+    assert list(lib) == [0.3, 0.35, 3.5]
+    g1, g2 = lib[0.3], lib[0.35]
+    assert isinstance(lib[3.5], G.GaitInfeasible) and lib[3.5].constraint == "speed"
+    assert g2.history[0]["start"] == "guess" and g2.history[0]["feasible"] and len(g2.history) == 1
+    cold = G.optimize("CK", 0.35, **opts)
+    assert g2.cost == pytest.approx(cold.cost, rel=1e-3)
+    assert g2.history[0]["n_eval"] < cold.history[0]["n_eval"]
+    assert G.fastest(lib) == (0.35, lib[3.5])
+    with pytest.raises(ValueError, match="speeds"):
+        G.library("CK", [], progress=False)
+    with pytest.raises(ValueError, match="speeds"):
+        G.library("CK", [0.3, float("nan")], progress=False)
+
+
+def test_a_version_1_bezier_gait_still_loads_and_is_its_bernstein_polynomial(tmp_path):
+    """Format 1 (Bezier gaits, no knots member): loaded as the B-spline without interior knots, its
+    reference the Bernstein polynomial of its coefficients."""
+    import json
+    rng = np.random.default_rng(2)
+    M = 5
+    alpha = rng.standard_normal((6, M + 1)) * 0.2
+    n = 5
+    meta = {"format_version": 1, "knee": "RK", "speed": 0.4, "step_length": 0.3, "period": 0.75, "cost": 1.0,
+            "cost_of_transport": 0.1, "start": {}, "margins": {}, "impact": {}, "degree": M,
+            "method": "slsqp", "solve_time": 1.0, "params": Core("RK").params, "limits": dict(G.DEFAULT_LIMITS)}
+    arrays = dict(peak_torques=np.zeros(6), time=np.linspace(0, 0.75, n), X=np.zeros((n, 9)), Xd=np.zeros((n, 9)),
+                  Xdd=np.zeros((n, 9)), Gamma=np.zeros((n, 6)), F=np.zeros((n, 3)), alpha=alpha)
+    np.savez(tmp_path / "v1.npz", meta=np.array(json.dumps(meta)), **arrays)
+    g = G.load(tmp_path / "v1.npz")
+    s = np.linspace(0, 1, 9)
+    B0, B1, B2 = bernstein(M, s)
+    p, dp, ddp = g.reference(s)
+    assert np.allclose(p, B0 @ alpha.T, atol=1e-13)
+    assert np.allclose(dp, B1 @ alpha.T / 0.75, atol=1e-12)
+    assert np.allclose(ddp, B2 @ alpha.T / 0.75 ** 2, atol=1e-11)
