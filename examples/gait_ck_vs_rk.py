@@ -1,8 +1,8 @@
 """Minimum-torque walking, CK against RK knees, at the paper's low speeds (issues 9 and 16).
 
 For each knee and speed 0.2 .. 0.6 m/s: the periodic single-support gait of least
-C = (1/d) int Gamma^T Gamma dt (biped7.gait.optimize: the direct transcription with IPOPT, the
-problem's minimum), and its own optimisation with the knee torques referred to the joint
+C = (1/d) int Gamma^T Gamma dt (biped7.gait.library: the direct transcription with IPOPT, the
+problem's minimum, each speed continued from the slower one), and its own optimisation with the knee torques referred to the joint
 (cost='joint': c Gamma2, c Gamma5, c = r1/(r1 + r2) for RK). Printed and written to OUT/gait_table.md:
 both costs, the mechanical cost of transport, peak torques, step length and period; RK against CK
 (OUT/gait_ratios.md); plots in OUT: cost against speed (also docs/gait_cost_vs_speed.png on a full
@@ -174,17 +174,23 @@ def main(argv=None):
     speeds = (0.4,) if a.quick else SPEEDS
     mesh = dict(intervals=6, nodes=3) if a.quick else {}
     gaits, joint = {}, {}
-    bar = tqdm([(k, v) for v in speeds for k in KNEES], desc="gaits")
+    # each knee's speeds by continuation (biped7.gait.library: every speed starts from the slower
+    # neighbour's optimum, the default starts only if that fails): the cold starts of one speed can
+    # end in different local minima, the continuation follows one family of gaits
+    for knee in KNEES:
+        for v, g in G.library(knee, speeds, **mesh).items():
+            if isinstance(g, G.GaitInfeasible):
+                print(f"{knee} {v} m/s: {g}")
+            else:
+                gaits[knee, v] = g
+    bar = tqdm([(k, v) for v in speeds for k in KNEES if (k, v) in gaits], desc="cost='joint'")
     for knee, v in bar:
         bar.set_postfix_str(f"{knee} {v} m/s")
+        g = gaits[knee, v]
         try:
-            # all three default starts (not only the first that succeeds): the least of their minima
-            d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))
-            starts = [d0] if a.quick else [d0, 0.8 * d0, 1.25 * d0]
-            gaits[knee, v] = g = G.optimize(knee, v, starts=starts, **mesh)
             joint[knee, v] = g if knee == "CK" else G.optimize(knee, v, cost="joint", guess=g, **mesh)
         except G.GaitInfeasible as e:
-            print(f"{knee} {v} m/s: {e}")
+            print(f"{knee} {v} m/s, cost='joint': {e}")
     for g in gaits.values():
         print(g.summary(), f"[{g.solve_time:.1f} s]")
     tab = table(gaits, joint)

@@ -168,7 +168,7 @@ def test_a_speed_beyond_walking_fails_at_once(monkeypatch):
 def test_an_impossible_limit_names_what_to_relax():
     """A torque limit no gait meets: the error names the limit and the value that would do."""
     with pytest.raises(G.GaitInfeasible) as e:
-        G.optimize("CK", 0.4, intervals=4, nodes=3, starts=[0.3], limits={"torque": 5.0}, refine=0, maxiter=60)
+        G.optimize("CK", 0.4, intervals=4, nodes=3, starts=[0.3], limits={"torque": 1.0}, refine=0, maxiter=25)
     msg = str(e.value)
     assert e.value.constraint in e.value.margins and e.value.margins[e.value.constraint] < 0
     assert f"'{e.value.constraint}' is violated" in msg and "0.4 m/s" in msg
@@ -176,7 +176,7 @@ def test_an_impossible_limit_names_what_to_relax():
     key = {"clearance": ("clearance", 1), "knee_hyperextension": ("knee_flexion_min", 1),
            "torque": ("torque", -1), "joint_speed": ("joint_speed", -1), "cop": ("cop_margin", 1),
            "knee_flexion_max": ("knee_flexion_max", -1)}
-    L = dict(G.DEFAULT_LIMITS, torque=5.0)
+    L = dict(G.DEFAULT_LIMITS, torque=1.0)
     for name, m in e.value.margins.items():
         if m < 0 and name in key:
             k, sign = key[name]

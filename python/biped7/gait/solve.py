@@ -63,6 +63,22 @@ def _worst(prob, z, s_fine):
     return raw["natural"], pp.min(axis=1), raw
 
 
+def _gait(prob, alpha, T, d, s, out, cost, cot, margins, fine_raw, method, elapsed, history, **extra):
+    """The Gait of a solution: its samples ``out`` at phases s, the start state, the consistent impact."""
+    X, Xd = out["X"], out["Xd"]
+    start = {n: float(X[0, i]) for i, n in enumerate(_core.X_NAMES)}
+    start.update({"d" + n: float(Xd[0, i]) for i, n in enumerate(_core.X_NAMES)})
+    imp = consistent_impact(prob.core, X[-1], Xd[-1], "right")
+    feasible = all(v >= 0 for v in margins.values()) and imp["contacts"] == ("none", "flat") \
+        and imp["consistent"]
+    return Gait(knee=prob.knee, speed=prob.speed, step_length=d, period=T, cost=cost,
+                cost_of_transport=cot, peak_torques=np.max(np.abs(out["Gamma"]), axis=0),
+                time=s * T, X=X, Xd=Xd, Xdd=out["Xdd"], Gamma=out["Gamma"], F=out["F"][:, :3],
+                start=start, margins=margins, impact=imp, degree=prob.degree, alpha=alpha,
+                method=method, solve_time=elapsed, params=dict(prob.params), limits=dict(prob.limits),
+                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"], **extra)
+
+
 def _make_gait(prob, z, method, elapsed, n_out, s_fine, history):
     T = float(z[0])
     alpha = prob.alpha_of(z)
@@ -76,18 +92,7 @@ def _make_gait(prob, z, method, elapsed, n_out, s_fine, history):
     rq = prob.evaluate(alpha, T)
     Gq, dthq = rq["Gamma"][-nq:], rq["Xd"][-nq:] @ prob.fast.B
     cot = T * float(prob.wq @ np.abs(Gq * dthq).sum(axis=1)) / (prob.Mg * d)
-    X, Xd = out["X"], out["Xd"]
-    start = {n: float(X[0, i]) for i, n in enumerate(_core.X_NAMES)}
-    start.update({"d" + n: float(Xd[0, i]) for i, n in enumerate(_core.X_NAMES)})
-    imp = consistent_impact(prob.core, X[-1], Xd[-1], "right")
-    feasible = all(v >= 0 for v in margins.values()) and imp["contacts"] == ("none", "flat") \
-        and imp["consistent"]
-    return Gait(knee=prob.knee, speed=prob.speed, step_length=d, period=T, cost=cost,
-                cost_of_transport=cot, peak_torques=np.max(np.abs(out["Gamma"]), axis=0),
-                time=s * T, X=X, Xd=Xd, Xdd=out["Xdd"], Gamma=out["Gamma"], F=out["F"][:, :3],
-                start=start, margins=margins, impact=imp, degree=prob.degree, alpha=alpha,
-                method=method, solve_time=elapsed, params=dict(prob.params), limits=dict(prob.limits),
-                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"])
+    return _gait(prob, alpha, T, d, s, out, cost, cot, margins, fine_raw, method, elapsed, history)
 
 
 _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "knee_hyperextension": "rad",
@@ -155,34 +160,29 @@ def _check_request(knee, speed, params, limits, method, starts, degree):
     return v
 
 
-# what a user changes to relax each constraint
+# what a user changes to relax each constraint: the limit, the sign of the slack in it, its unit, a floor
+_RELAX = {"torque": ("torque", -1, "N.m", None), "joint_speed": ("joint_speed", -1, "rad/s", None),
+          "clearance": ("clearance", 1, "m", 1e-4), "cop": ("cop_margin", 1, "m", 0.0),
+          "knee_hyperextension": ("knee_flexion_min", 1, "rad", None),
+          "knee_flexion_max": ("knee_flexion_max", -1, "rad", None),
+          "landing_velocity": ("landing_speed", 1, "m/s", 0.0), "landing_scuff": ("landing_vx", -1, "m/s", None),
+          "landing_order": ("landing_impulse", 1, "N.s", 0.0), "liftoff_velocity": ("liftoff_speed", 1, "m/s", 0.0)}
+
+
 def _advice(name, margin, limits, params, Mg):
-    L, m = limits, margin
-    if name == "torque":
-        return f"limits={{'torque': {L['torque'] - m:.4g}}} (N.m; now {L['torque']:g})"
-    if name == "joint_speed":
-        return f"limits={{'joint_speed': {L['joint_speed'] - m:.4g}}} (rad/s; now {L['joint_speed']:g})"
-    if name == "clearance":
-        return f"limits={{'clearance': {max(L['clearance'] + m, 1e-4):.4g}}} (m; now {L['clearance']:g})"
-    if name == "cop":
-        return f"limits={{'cop_margin': {max(L['cop_margin'] + m, 0.0):.4g}}} (m; now {L['cop_margin']:g})"
+    """The change of a limit (or parameter) that admits the slack ``margin`` (< 0) of a constraint."""
+    L = limits
+    if name in _RELAX:
+        key, sign, unit, floor = _RELAX[name]
+        new = L[key] + sign * margin
+        if floor is not None:
+            new = max(new, floor)
+        return f"limits={{'{key}': {new:.4g}}} ({unit}; now {L[key]:g})"
     if name == "normal_force":
-        return (f"limits={{'min_normal_force': {max(L['min_normal_force'] + m / Mg, 0.0):.4g}}} (fraction of M g; "
-                f"now {L['min_normal_force']:g})")
+        return (f"limits={{'min_normal_force': {max(L['min_normal_force'] + margin / Mg, 0.0):.4g}}} "
+                f"(fraction of M g; now {L['min_normal_force']:g})")
     if name == "friction":
-        return f"a larger friction coefficient params={{'mu': ...}} (now {params['mu']:g}; short by {-m:.3g} N)"
-    if name == "knee_hyperextension":
-        return f"limits={{'knee_flexion_min': {L['knee_flexion_min'] + m:.4g}}} (rad; now {L['knee_flexion_min']:g})"
-    if name == "knee_flexion_max":
-        return f"limits={{'knee_flexion_max': {L['knee_flexion_max'] - m:.4g}}} (rad; now {L['knee_flexion_max']:g})"
-    if name == "landing_velocity":
-        return f"limits={{'landing_speed': {max(L['landing_speed'] + m, 0.0):.4g}}} (m/s; now {L['landing_speed']:g})"
-    if name == "landing_scuff":
-        return f"limits={{'landing_vx': {L['landing_vx'] - m:.4g}}} (m/s; now {L['landing_vx']:g})"
-    if name == "landing_order":
-        return f"limits={{'landing_impulse': {max(L['landing_impulse'] + m, 0.0):.4g}}} (N.s; now {L['landing_impulse']:g})"
-    if name == "liftoff_velocity":
-        return f"limits={{'liftoff_speed': {max(L['liftoff_speed'] + m, 0.0):.4g}}} (m/s; now {L['liftoff_speed']:g})"
+        return f"a larger friction coefficient params={{'mu': ...}} (now {params['mu']:g}; short by {-margin:.3g} N)"
     if name == "impact_impulse":
         return "a lower speed (the landing foot would need a pulling impulse: no limit relaxes that)"
     return "other starts= (the solver did not reach a periodic gait)"
@@ -231,19 +231,8 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
     costs = {k: T * float(wq @ (Gq * Gq @ cost_weights(k, prob.knee, prob.params))) / d for k in COSTS}
     cost = costs[prob.cost_kind]
     cot = T * float(wq @ np.abs(Gq * dthq).sum(axis=1)) / (prob.Mg * d)
-    X, Xd = out["X"], out["Xd"]
-    start = {n: float(X[0, i]) for i, n in enumerate(_core.X_NAMES)}
-    start.update({"d" + n: float(Xd[0, i]) for i, n in enumerate(_core.X_NAMES)})
-    imp = consistent_impact(prob.core, X[-1], Xd[-1], "right")
-    feasible = all(v >= 0 for v in margins.values()) and imp["contacts"] == ("none", "flat") \
-        and imp["consistent"]
-    return Gait(knee=prob.knee, speed=prob.speed, step_length=d, period=T, cost=cost,
-                cost_of_transport=cot, peak_torques=np.max(np.abs(out["Gamma"]), axis=0),
-                time=s * T, X=X, Xd=Xd, Xdd=out["Xdd"], Gamma=out["Gamma"], F=out["F"][:, :3],
-                start=start, margins=margins, impact=imp, degree=prob.degree, alpha=alpha,
-                method="ipopt", solve_time=elapsed, params=dict(prob.params), limits=dict(prob.limits),
-                feasible=feasible, history=history, scaled_margins=fine_raw["scaled"], knots=prob.t.copy(),
-                objective=prob.cost_kind, costs=costs)
+    return _gait(prob, alpha, T, d, s, out, cost, cot, margins, fine_raw, "ipopt", elapsed, history,
+                 knots=prob.t.copy(), objective=prob.cost_kind, costs=costs)
 
 
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,

@@ -417,14 +417,19 @@ class _Raw:
         self.lib.b7_dynamics_terms(self.m, p["X"], p["Xd"], p["D"], p["H"], p["Q"])
         return b["D"].reshape(9, 9).copy()
 
-    def dD(self, X, j):
-        """dD along dX = e_j (q_j)."""
-        b, p = self.b, self.p
+    def _line(self, X, j):
+        """Load X, Xd = 0 and the direction dX = e_j, dXd = 0 into the buffers."""
+        b = self.b
         b["X"][:] = X
         b["Xd"][:] = 0.0
         b["dX"][:] = 0.0
         b["dX"][j] = 1.0
         b["dXd"][:] = 0.0
+
+    def dD(self, X, j):
+        """dD along dX = e_j (q_j)."""
+        b, p = self.b, self.p
+        self._line(X, j)
         st = self.lib.b7_dynamics_terms_dir(self.m, p["X"], p["Xd"], p["dX"], p["dXd"], 6, p["dD"], None, None,
                                             self.reason, 512)
         if st != 0:
@@ -441,11 +446,7 @@ class _Raw:
     def drows(self, foot, kind, X, j):
         """dA along dX = e_j."""
         b, p = self.b, self.p
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        b["dX"][:] = 0.0
-        b["dX"][j] = 1.0
-        b["dXd"][:] = 0.0
+        self._line(X, j)
         r = self.lib.b7_contact_rows_dir(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["dX"], p["dXd"],
                                          p["dA"], p["ad"], p["c"])
         return b["dA"][:9 * r].reshape(r, 9).copy()
