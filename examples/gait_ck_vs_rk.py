@@ -151,12 +151,14 @@ def methods(knee="RK", v=0.4):
     return "\n".join(rows)
 
 
-def convergence(knee="RK", v=0.3, meshes=(6, 12, 24)):
-    """The minimum under mesh refinement: each mesh started from the previous one's gait."""
+def convergence(start, meshes=(6, 12, 24)):
+    """The minimum under mesh refinement: each mesh started from the previous one's gait (the first
+    from ``start``)."""
+    knee, v = start.knee, start.speed
     rows = ["| intervals | unknowns | C (N²m²s/m) | change from the previous mesh | time (s) |", "|---|---|---|---|---|"]
     prev = None
     for n in meshes:
-        g = G.optimize(knee, v, intervals=n, guess=prev)
+        g = G.optimize(knee, v, intervals=n, guess=prev or start)
         ch = "" if prev is None else f"{100 * (g.cost - prev.cost) / prev.cost:+.3f} %"
         rows.append(f"| {n} | {6 * (n + 5) - 6:d} | {g.cost:.3f} | {ch} | {g.solve_time:.1f} |")
         prev = g
@@ -183,14 +185,24 @@ def main(argv=None):
                 print(f"{knee} {v} m/s: {g}")
             else:
                 gaits[knee, v] = g
-    bar = tqdm([(k, v) for v in speeds for k in KNEES if (k, v) in gaits], desc="cost='joint'")
-    for knee, v in bar:
-        bar.set_postfix_str(f"{knee} {v} m/s")
-        g = gaits[knee, v]
-        try:
-            joint[knee, v] = g if knee == "CK" else G.optimize(knee, v, cost="joint", guess=g, **mesh)
-        except G.GaitInfeasible as e:
-            print(f"{knee} {v} m/s, cost='joint': {e}")
+    # RK's problem has local minima the continuation can end in: RK also starts from the CK design of
+    # the same speed (the knees differ in the transmission, the motions are alike); the cheaper one counts
+    bar = tqdm([v for v in speeds if ("CK", v) in gaits], desc="RK from CK, cost='joint'")
+    for v in bar:
+        ck = gaits["CK", v]
+        joint["CK", v] = ck
+        for cost, table_ in (("motor", gaits), ("joint", joint)):
+            bar.set_postfix_str(f"RK {v} m/s {cost}")
+            tries = [table_.get(("RK", v))] if cost == "motor" else []
+            guesses = ([] if a.quick else [ck]) + ([gaits["RK", v]] if cost == "joint" and ("RK", v) in gaits else [])
+            for guess in guesses:
+                try:
+                    tries.append(G.optimize("RK", v, cost=cost, guess=guess, **mesh))
+                except G.GaitInfeasible as e:
+                    print(f"RK {v} m/s, cost={cost!r} from {guess.knee}: {e}")
+            tries = [t for t in tries if t is not None]
+            if tries:
+                table_["RK", v] = min(tries, key=lambda t: t.cost)
     for g in gaits.values():
         print(g.summary(), f"[{g.solve_time:.1f} s]")
     tab = table(gaits, joint)
@@ -207,7 +219,7 @@ def main(argv=None):
     for (knee, v), g in gaits.items():
         g.save(OUT / f"gait_{knee}_{v:.2f}.npz")
     if not a.quick:
-        c = convergence()
+        c = convergence(gaits["RK", 0.3])
         print(c)
         (OUT / "gait_convergence.md").write_text(c + "\n")
         m = methods()

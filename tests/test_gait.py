@@ -177,11 +177,16 @@ def test_an_impossible_limit_names_what_to_relax():
            "torque": ("torque", -1), "joint_speed": ("joint_speed", -1), "cop": ("cop_margin", 1),
            "knee_flexion_max": ("knee_flexion_max", -1)}
     L = dict(G.DEFAULT_LIMITS, torque=1.0)
+    floor = {"clearance": 1e-4, "cop_margin": 0.0}
     for name, m in e.value.margins.items():
         if m < 0 and name in key:
             k, sign = key[name]
-            needed = float(msg.split(f"{name}: limits={{'{k}': ")[1].split("}")[0])
-            assert needed == pytest.approx(L[k] + sign * m, rel=1e-3, abs=1e-6)
+            advice = msg.split(f"{name}: limits={{'{k}': ")[1]
+            needed = float(advice.split("}")[0])
+            if L[k] + sign * m < floor.get(k, -np.inf):      # no value of that limit is enough
+                assert needed == floor[k] and advice.split(";")[1].split(")")[1].startswith(" is not enough")
+            else:
+                assert needed == pytest.approx(L[k] + sign * m, rel=1e-3, abs=1e-6)
 
 
 @pytest.mark.parametrize("kw, word", [({"degree": 2}, "degree"), ({"speed": -0.1}, "speed"),

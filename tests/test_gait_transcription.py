@@ -159,8 +159,9 @@ def test_an_independent_optimiser_from_the_solution_finds_nothing_cheaper():
 
 
 def test_library_continues_from_the_neighbour():
-    """Each speed starts from the slower neighbour's gait and reaches the same minimum as a cold
-    start (1e-3), with fewer evaluations; a speed without a gait is kept as its GaitInfeasible."""
+    """Each speed starts from the slower neighbour's gait and reaches a minimum at least as low as a
+    cold start's (the problem has local minima; 1e-3), with fewer evaluations; a speed without a gait
+    is kept as its GaitInfeasible."""
     opts = dict(intervals=6, nodes=3)
     lib = G.library("CK", [0.35, 0.3, 3.5], progress=False, **opts)
     assert list(lib) == [0.3, 0.35, 3.5]
@@ -168,7 +169,7 @@ def test_library_continues_from_the_neighbour():
     assert isinstance(lib[3.5], G.GaitInfeasible) and lib[3.5].constraint == "speed"
     assert g2.history[0]["start"] == "guess" and g2.history[0]["feasible"] and len(g2.history) == 1
     cold = G.optimize("CK", 0.35, **opts)
-    assert g2.cost == pytest.approx(cold.cost, rel=1e-3)
+    assert g2.cost <= cold.cost * (1 + 1e-3) and g2.feasible
     assert g2.history[0]["n_eval"] < cold.history[0]["n_eval"]
     assert G.fastest(lib) == (0.35, lib[3.5])
     with pytest.raises(ValueError, match="speeds"):

@@ -175,8 +175,9 @@ def _advice(name, margin, limits, params, Mg):
     if name in _RELAX:
         key, sign, unit, floor = _RELAX[name]
         new = L[key] + sign * margin
-        if floor is not None:
-            new = max(new, floor)
+        if floor is not None and new < floor:
+            return (f"limits={{'{key}': {floor:g}}} ({unit}; now {L[key]:g}) is not enough (short by "
+                    f"{floor - new:.3g} {unit}): lower the speed")
         return f"limits={{'{key}': {new:.4g}}} ({unit}; now {L[key]:g})"
     if name == "normal_force":
         return (f"limits={{'min_normal_force': {max(L['min_normal_force'] + margin / Mg, 0.0):.4g}}} "
