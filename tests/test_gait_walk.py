@@ -43,7 +43,10 @@ def test_closed_loop_first_step_and_its_impact(gait, walked):
     # follows; issue 15)
     assert td[0][1] == "right"
     assert abs(td[0][0] - gait.period) < 1e-3
-    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-6]
+    # the designed landing is flat, heel and toe at once; in closed loop one corner touches first and
+    # the other follows within microseconds (the new optimiser's gait: the heel 8 us before the toe; the
+    # landing_order constraint keeps either order pushing)
+    ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-4]
     assert set(ev["corner"][ev["foot"] == "right"]) == {"heel", "toe"}
     assert np.all(ev["impulse"][(ev["foot"] == "right")] >= 0)
     # over the whole first step the feedback keeps the motion on the design
