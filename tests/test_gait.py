@@ -246,3 +246,12 @@ def test_load_refuses_what_is_not_a_gait(gait, tmp_path):
     np.savez(tmp_path / "v99.npz", **members)
     with pytest.raises(ValueError, match="format_version = 99"):
         G.load(tmp_path / "v99.npz")
+
+
+def test_gait_infeasible_pickles():
+    """A GaitInfeasible crosses process boundaries (Dask workers pickle what a task raises)."""
+    import pickle
+    e = G.GaitInfeasible("no CK gait at 3 m/s: 'speed' is violated", "speed", {"speed": -1.5})
+    back = pickle.loads(pickle.dumps(e))
+    assert type(back) is G.GaitInfeasible and str(back) == str(e)
+    assert back.constraint == "speed" and back.margins == {"speed": -1.5}

@@ -36,6 +36,10 @@ class GaitInfeasible(ValueError):
         self.constraint = constraint
         self.margins = margins
 
+    def __reduce__(self):
+        # picklable with its three arguments, so it crosses process boundaries (Dask workers, multiprocessing)
+        return (type(self), (str(self), self.constraint, self.margins))
+
 
 def relabel(X):
     """The state with the legs' roles swapped (q0<->q5, q1<->q4, q2<->q3); works on (..., 9)."""
