@@ -33,12 +33,30 @@ def run_example(script, out):
 
 
 def read_csv(path):
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    assert data.shape[1] == len(header), path
-    assert np.all(np.isfinite(data)), path
-    return {h: data[:, i] for i, h in enumerate(header)}
+    """{column: values} of a CSV file: a header line, then rows of as many cells. A column of numbers
+    is a float array whose cells are finite (NaN only in a row whose ``feasible`` column says False:
+    a sweep's point without a gait); a column with any other text (a knee, a reason) stays a list of
+    strings, none empty unless the column is a ``reason``."""
+    import csv
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    assert body and all(len(r) == len(header) for r in body), path
+    out = {}
+    bad_rows = {i for i, r in enumerate(body) if "feasible" in header
+                and r[header.index("feasible")].strip().lower() in ("false", "0")}
+    for j, h in enumerate(header):
+        cells = [r[j] for r in body]
+        try:
+            col = np.array([float(c) for c in cells])
+        except ValueError:
+            assert h == "reason" or all(c.strip() for c in cells), (path, h)
+            out[h] = cells
+            continue
+        ok = np.isfinite(col)
+        assert all(ok[i] or i in bad_rows for i in range(len(col))), (path, h)
+        out[h] = col
+    return out
 
 
 def md_table(path, required=True):

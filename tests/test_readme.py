@@ -73,12 +73,15 @@ def test_readmes_have_python_blocks():
 
 
 @pytest.mark.parametrize("name,line,code", BLOCKS, ids=[f"{n}:{ln}" for n, ln, _ in BLOCKS])
-def test_readme_block_runs_as_pasted(name, line, code):
+def test_readme_block_runs_as_pasted(name, line, code, tmp_path):
     """Every ```python block runs alone (with the blocks it says it continues), in a fresh
-    interpreter started in the checkout's root, as a user pasting it would."""
+    interpreter started in the checkout's root, as a user pasting it into a script would (a file, so
+    that a block starting worker processes, as Dask's local cluster does, can re-import it)."""
     import os
     env = dict(os.environ, MPLBACKEND="Agg")
-    r = subprocess.run([sys.executable, "-"], input=code, cwd=ROOT, env=env, capture_output=True, text=True,
+    script = tmp_path / "block.py"
+    script.write_text(code)
+    r = subprocess.run([sys.executable, str(script)], cwd=ROOT, env=env, capture_output=True, text=True,
                        timeout=1800)
     assert r.returncode == 0, f"{name}, block at line {line}:\n{code}\n--- stderr:\n{r.stderr[-3000:]}"
 

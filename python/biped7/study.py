@@ -260,7 +260,7 @@ def gait_sweep(knees, speeds, params=None, *, client=None, store=None, progress=
     speeds : float or list of float
         Walking speeds (m/s), each > 0.
     params : list of dict, optional
-        Model parameter sets (names and SI units of INTERFACE.md: e.g. ``[{'r1': 0.02, 'r2': 0.06},
+        Model parameter sets (names and SI units of README.md's variable table: e.g. ``[{'r1': 0.02, 'r2': 0.06},
         {'r1': 0.04, 'r2': 0.04}]``); None: one set, the defaults (``[{}]``).
     client : dask.distributed.Client, optional
         Where the points run (any cluster). None: a ``LocalCluster`` of ``n_workers`` processes
