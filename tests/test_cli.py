@@ -185,7 +185,7 @@ def test_help_documents_every_option(capsys):
     (("gait", "RK", "0.4", "--param", "r1=0.5"), "r1"),          # r1 >= l1: refused by the model
     (("gait", "RK", "0.4", "-o", "bogus=1"), "bogus"),
     (("gait", "RK", "0.4", "-o", "degree"), "NAME=VALUE"),
-    (("walk", "/nonexistent/g.npz"), "g.npz"),
+    (("walk", "no_such_folder/g.npz"), "g.npz"),
     (("walk", "x.npz", "--steps", "0"), "'0'"),
     (("sweep", "--speeds", "0.2,abc"), "--speeds"),
     (("sweep", "--knees", "CK,XK", "--speeds", "0.3"), "'XK'"),

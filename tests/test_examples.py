@@ -47,14 +47,17 @@ def read_csv(path):
                 and r[header.index("feasible")].strip().lower() in ("false", "0")}
     for j, h in enumerate(header):
         cells = [r[j] for r in body]
-        try:
-            col = np.array([float(c) for c in cells])
+        try:        # an empty cell: a value that does not apply to the row (r1 of a CK row)
+            col = np.array([float(c) if c.strip() else np.nan for c in cells])
+            if not any(c.strip() for c in cells):
+                raise ValueError
+            bad_rows_h = bad_rows | {i for i, c in enumerate(cells) if not c.strip()}
         except ValueError:
             assert h == "reason" or all(c.strip() for c in cells), (path, h)
             out[h] = cells
             continue
         ok = np.isfinite(col)
-        assert all(ok[i] or i in bad_rows for i in range(len(col))), (path, h)
+        assert all(ok[i] or i in bad_rows_h for i in range(len(col))), (path, h)
         out[h] = col
     return out
 

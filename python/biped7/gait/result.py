@@ -138,6 +138,7 @@ class Gait:
         meta = {f.name: _encode(getattr(self, f.name)) for f in fields(self) if f.name not in _ARRAYS}
         meta["format_version"] = FORMAT_VERSION
         arrays = {k: np.asarray(getattr(self, k), dtype=float) for k in _ARRAYS}
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)     # the folder, if missing
         np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
         return path
 
