@@ -24,7 +24,7 @@ venv() {
     local stamp="$VENV/.biped7-installed"
     if [ ! -f "$stamp" ] || [ python/pyproject.toml -nt "$stamp" ]; then
         echo "== installing biped7 and its runtime dependencies into $VENV (numpy, scipy, fmpy, python-control,"
-        echo "   matplotlib, tqdm, pillow; about a minute the first time)"
+        echo "   matplotlib, tqdm, pillow, cyipopt-wheels (IPOPT), dask[distributed], pandas; a minute or two the first time)"
         # pip >= 21.3 for an editable install from pyproject.toml (an older bundled pip is upgraded);
         # --no-compile: the modules used are byte-compiled when first imported, instead of all of scipy
         # and matplotlib up front
