@@ -17,7 +17,8 @@ Python standard library only, plus a C compiler. Steps:
 7. with --core-lib-dir: the core alone as a shared library (libbiped7.so), the ctypes binding's
    (pip install ./python builds both into the package this way).
 
-The FMI headers are fmpy's (fmpy/c-code, found with `import fmpy`) unless --fmi-headers is given.
+The FMI 2.0 headers are the standard's own (fmi/include/: fmi2Functions.h, fmi2FunctionTypes.h,
+fmi2TypesPlatform.h of FMI 2.0.1, 2-clause BSD, Modelica Association) unless --fmi-headers is given.
 
     python fmu_src/build_fmu.py --cc cc --out dist/Biped7.fmu
 """
@@ -77,14 +78,8 @@ def fmi_platform() -> tuple[str, str]:
 
 
 def find_fmi_headers(option: str | None) -> Path:
-    if option:
-        d = Path(option)
-    else:
-        try:
-            import fmpy  # noqa: PLC0415  (only to locate its copy of the FMI headers)
-        except ImportError:
-            fail("cannot import fmpy to locate the FMI 2.0 headers: install fmpy or pass --fmi-headers DIR")
-        d = Path(fmpy.__file__).resolve().parent / "c-code"
+    # the standard's headers ship with the sources (fmi/include/): building needs nothing but a compiler
+    d = Path(option) if option else HERE / "fmi" / "include"
     missing = [h for h in FMI_HEADERS if not (d / h).is_file()]
     if missing:
         fail(f"FMI 2.0 headers {', '.join(missing)} not found in {d}")
@@ -229,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cc", default=os.environ.get("CC", "cc"), help="C compiler (default: $CC or cc)")
     ap.add_argument("--out", default=str(ROOT / "dist" / f"{MODEL_IDENTIFIER}.fmu"), help="the FMU to write")
-    ap.add_argument("--fmi-headers", help="directory with fmi2Functions.h etc. (default: fmpy's c-code)")
+    ap.add_argument("--fmi-headers", help="directory with fmi2Functions.h etc. (default: fmu_src/fmi/include)")
     ap.add_argument("--cflags", default=DEFAULT_CFLAGS, help=f"compiler flags (default: {DEFAULT_CFLAGS!r})")
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "fmu"), help="scratch directory")
     ap.add_argument("--core-lib-dir", help="also build the physics core alone as the shared library of the "

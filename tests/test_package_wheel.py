@@ -2,10 +2,10 @@
 library it compiled from fmu_src/, and simulate, linearize, lqr, a core call and a drawing give the
 checkout's numbers from a fresh virtualenv with the checkout out of reach.
 
-The pipeline (about a minute, deps from PyPI through pip's cache): copy python/ and fmu_src/ to a
+The pipeline (about half a minute): copy python/ and fmu_src/ to a
 temporary folder; make an sdist from the copy (setup.py copies fmu_src/ into it); delete the copy;
 build the wheel from the unpacked sdist with pip (isolated build) and delete the sdist tree; install the
-wheel into a new virtualenv; run the computation from another temporary folder with a clean environment
+wheel alone into a new virtualenv (its third-party dependencies from the test's environment); run the computation from another temporary folder with a clean environment
 (no BIPED7_* variables, no PYTHONPATH)."""
 import json
 import os
@@ -85,15 +85,25 @@ def installed(tmp_path_factory):
     shutil.rmtree(tmp / "unpacked")
     (wheel,) = (tmp / "wheels").glob("biped7-*.whl")
     venv = tmp / "venv"
-    _run([sys.executable, "-m", "venv", str(venv)], cwd=tmp)
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], cwd=tmp)   # pip from outside: --python
     py = venv / "bin" / "python"
-    _run([str(py), "-m", "pip", "install", "-q", str(wheel)], cwd=tmp)
+    # The wheel alone (--no-deps); its third-party dependencies (numpy, scipy, fmpy, ...) come from the
+    # test's own environment through a .pth line: installing them again is pip's work, not the
+    # package's, and costs a minute. A plain path line adds no site dir, so the editable install of the
+    # checkout that environment holds (a finder started by its own .pth) stays out of reach.
+    _run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-deps", str(wheel)], cwd=tmp)
+    import sysconfig
+    site_new = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                         cwd=tmp).stdout.strip())
+    deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
+    (site_new / "zz_biped7_test_deps.pth").write_text("".join(d + "\n" for d in sorted(deps)))
     run = tmp / "run"
     run.mkdir()
     (run / "job.py").write_text(SCRIPT)
     r = _run([str(py), "job.py", str(run)], cwd=run, timeout=300)
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("RESULT ")][-1]
-    return {"wheel": wheel, "sdist_names": names, "venv": venv, "result": json.loads(line[len("RESULT "):])}
+    return {"wheel": wheel, "sdist_names": names, "venv": venv, "deps": sorted(deps),
+            "result": json.loads(line[len("RESULT "):])}
 
 
 def test_sdist_carries_fmu_src(installed):
@@ -125,7 +135,9 @@ def test_installed_package_uses_its_own_files(installed):
     for k in ("biped7", "fmu", "core"):
         assert Path(where[k]).resolve().is_relative_to(site), (k, where[k])
     assert Path(where["fmu"]).name == "Biped7.fmu" and Path(where["fmu"]).parent.name == "_bin"
-    assert not any(p and Path(p).resolve().is_relative_to(ROOT) for p in where["sys_path"])
+    deps = {Path(p).resolve() for p in installed["deps"]}      # the test environment's third-party packages
+    assert not any(p and Path(p).resolve().is_relative_to(ROOT) and Path(p).resolve() not in deps
+                   for p in where["sys_path"]), where["sys_path"]
 
 
 def test_installed_package_gives_the_checkouts_numbers(installed, tmp_path):
