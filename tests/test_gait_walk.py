@@ -1,5 +1,9 @@
 """biped7.gait on the FMU with its automatic contact (contact_auto): the designed torques replayed
-open loop, and the closed loop walking (CI-size: one knee, one speed)."""
+open loop, and the closed loop walking (CI-size: one knee, one speed; the minimum-torque gait shipped
+with the examples, examples/data/gait_CK_0.4.npz, so that no test optimises it again).
+"""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -7,11 +11,14 @@ import biped7
 from biped7 import gait as G
 
 KNEE, SPEED = "CK", 0.4
+SHIPPED = Path(__file__).resolve().parents[1] / "examples" / "data" / f"gait_{KNEE}_{SPEED}.npz"
 
 
 @pytest.fixture(scope="module")
 def gait():
-    return G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21)
+    g = G.load(SHIPPED)
+    assert (g.knee, g.speed) == (KNEE, SPEED) and g.margins and min(g.margins.values()) >= -1e-8
+    return g
 
 
 def test_open_loop_replay_follows_the_design(gait):
@@ -38,14 +45,12 @@ def walked(gait):
 def test_closed_loop_first_step_and_its_impact(gait, walked):
     r = walked
     td = r.touchdowns
-    # the first touchdown: the right foot, at the designed time, landing flat (both corners within 1 us:
-    # with Coulomb friction the toe, 0.2 um lower, lands 0.55 us first with a frictional impact and the heel
-    # follows; issue 15)
+    # the first touchdown: the right foot, at the designed time
     assert td[0][1] == "right"
-    assert abs(td[0][0] - gait.period) < 1e-3
+    assert abs(td[0][0] - gait.period) < 1e-4
     # the designed landing is flat, heel and toe at once; in closed loop one corner touches first and
-    # the other follows within microseconds (the new optimiser's gait: the heel 8 us before the toe; the
-    # landing_order constraint keeps either order pushing)
+    # the other follows within microseconds (the shipped gait: the heel touches, the foot rolls flat onto
+    # its toe 6 us later; the landing_order constraint keeps either order pushing)
     ev = r.events[np.abs(r.events["time"] - td[0][0]) < 1e-4]
     assert set(ev["corner"][ev["foot"] == "right"]) == {"heel", "toe"}
     assert np.all(ev["impulse"][(ev["foot"] == "right")] >= 0)
@@ -62,10 +67,13 @@ def test_closed_loop_walks_twenty_steps(gait, walked):
     stances = [s for _, s in td]
     assert all(a != b for a, b in zip(stances, stances[1:]))          # feet alternate
     periods = np.diff([0.0] + [t for t, _ in td])
-    assert np.all(np.abs(periods - gait.period) < 1e-3)
+    # every step is the design's period to well under one communication step (1 ms): the next step
+    # begins at the landing, also when the foot lands on its heel and rolls flat (a heel-first landing
+    # whose roll-over was missed began each step 1 ms late, and the step error grew 16 times)
+    assert np.all(np.abs(periods - gait.period) < 1e-4), periods - gait.period
     # it walked forward by 20 step lengths and the hip never sank (no fall)
     assert r["xH"][-1] - r["xH"][0] == pytest.approx(20.5 * gait.step_length, rel=0.05)
     assert r["zH"].min() > 0.9 * gait.X[:, 8].min()
     # the state at each touchdown returns to the periodic orbit
     se = G.step_errors(r, gait)
-    assert np.max(se[:, 1]) < 1e-2
+    assert np.max(se[:, 1]) < 1e-4 and np.max(se[:, 2]) < 1e-2, se[:, 1:].max(0)

@@ -328,7 +328,7 @@ class Walker:
             mark = len(inst.log)
             inst.do_step(self.t, self.dt)
             foot = "right" if swing == 1 else "left"
-            t_flat = self._touchdown_time(mark, foot, self.t)
+            t_flat = self._flat_time(mark, foot, self.t)
             if t_flat is None or self.state()[2][swing] != 1:
                 self.t += self.dt   # not flat yet: keep this step
                 continue
@@ -337,6 +337,14 @@ class Walker:
             inst.do_step(self.t, t_flat + SECTION_DELAY - self.t)
             self.t = t_flat + SECTION_DELAY
             return
+
+    def _flat_time(self, mark, foot, t0):
+        """The first event of ``foot`` logged since ``mark`` (after t0) that leaves it flat: the second
+        corner's touchdown, or the roll-over onto the sole of a foot that landed on one corner; or None."""
+        from .simulation import events_from_log
+        ev = events_from_log(self.inst.log[mark:])
+        sel = ev[(ev["foot"] == foot) & (ev["mode_after"] == "flat") & (ev["time"] >= t0)]
+        return float(sel["time"][0]) if len(sel) else None
 
     def _landing_corners(self, mark, foot):
         from .simulation import events_from_log
