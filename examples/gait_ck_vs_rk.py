@@ -91,7 +91,8 @@ def plot_costs(gaits, joint, speeds, path):
 
 
 def plot_step(gaits, v):
-    fig, axs = plt.subplots(3, 2, figsize=(11, 9), sharex="col")
+    # one y scale per row (CK and RK side by side compare at a glance), legends outside the data
+    fig, axs = plt.subplots(3, 2, figsize=(12.5, 9), sharex=True, sharey="row")
     for c, knee in enumerate(KNEES):
         g = gaits.get((knee, v))
         if g is None:
@@ -113,7 +114,7 @@ def plot_step(gaits, v):
     for ax in axs.ravel():
         ax.grid(alpha=0.3)
     for r in range(3):
-        axs[r, 1].legend(fontsize=7, ncol=2, loc="upper right")
+        axs[r, 1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     return plotting._save(fig, OUT / f"gait_step_{v:.1f}.png")
 
 
