@@ -19,8 +19,9 @@ def test_fmu_written_with_the_users_umask(tmp_path):
     FMU is 0644 (readable by the other users of a shared install), under 077 it is 0600."""
     for umask, mode in ((0o022, 0o644), (0o077, 0o600)):
         out = tmp_path / f"u{umask:o}" / "Biped7.fmu"
+        # -O0: the file's mode does not depend on the code's optimisation (a third of the build time)
         r = subprocess.run([sys.executable, str(ROOT / "fmu_src" / "build_fmu.py"), "--out", str(out),
-                            "--build-dir", str(tmp_path / f"b{umask:o}")],
+                            "--build-dir", str(tmp_path / f"b{umask:o}"), "--cflags=-std=c99 -O0"],
                            preexec_fn=lambda u=umask: os.umask(u), capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         assert stat.S_IMODE(out.stat().st_mode) == mode, (oct(umask), oct(out.stat().st_mode))
