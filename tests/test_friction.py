@@ -76,23 +76,29 @@ def test_with_mu_large_the_results_are_the_sticking_ones(run):
     np.testing.assert_allclose(np.r_[sim.X, sim.Xd], np.r_[run["X"], run["Xd"]], rtol=0, atol=1e-12)
 
 
-def drop_5cm(h, knee="RK", T=1.0):
-    """The issue's drop: default pose, both feet free, lowest corner 5 cm up, zero torque, T s of CS
-    steps h through the FMU. Returns the final state, the events table (harness parser) and the count."""
-    import biped7
+def case_start(case, knee="RK"):
+    """The issue's two runs (zero torques, contact_auto, both feet free at the start): "drop", the default
+    pose with its lowest corner 5 cm up; "tilted", RK, zH = 0.9, q0 = 0.05, q5 = -0.03, dxH = 0.2."""
+    if case == "drop":
+        core = S.core(knee)
+        X, _ = core.default_state()
+        z, _ = core.corners(X)
+        return {"zH": X[8] + 0.05 - z.min()}
+    return {"zH": 0.9, "q0": 0.05, "q5": -0.03, "dxH": 0.2}
+
+
+def drop_5cm(h, knee="RK", T=1.0, case="drop"):
+    """One of the issue's runs (case_start) over T s of CS steps h through the FMU. Returns the final
+    state, the events table (harness parser), the count and the slip states."""
     from biped7.simulation import events_from_log
-    core = S.core(knee)
-    X, _ = core.default_state()
-    z, _ = core.corners(X)
     s = S.Slave(logging=True)
-    s.start({"zH": X[8] + 0.05 - z.min()}, params={"contact_auto": True, "knee": knee},
+    s.start(case_start(case, knee), params={"contact_auto": True, "knee": knee},
             contact_left="none", contact_right="none")
     for _ in range(int(round(T / h))):
         s.step(h)
     ev = events_from_log([(st, cat, msg) for (_, st, cat, msg) in s.log])
     out = s.state(), ev, s.get("event_count"), (s.get("slip_left"), s.get("slip_right"))
     s.free()
-    assert biped7 is not None
     return out
 
 
@@ -112,13 +118,11 @@ def test_the_5cm_drop_settles_in_tens_of_events_the_same_with_1_and_10_ms_steps(
     assert "slip" in set(ev1["what"]) and "stick" in set(ev1["what"])   # the feet slid apart and stuck again
 
 
-def me_drop_5cm(rtol, knee="RK", T=1.0):
-    """The 5 cm drop in Model Exchange under fmpy's CVode (rtol): the final state and the logged events."""
+def me_drop_5cm(rtol, knee="RK", T=1.0, case="drop"):
+    """One of the issue's runs (case_start) in Model Exchange under fmpy's CVode (rtol): the final state
+    and the logged events."""
     from fmpy import simulate_fmu
     from biped7.simulation import events_from_log
-    core = S.core(knee)
-    X, _ = core.default_state()
-    z, _ = core.corners(X)
     log = []
 
     def logger(*args):
@@ -128,24 +132,48 @@ def me_drop_5cm(rtol, knee="RK", T=1.0):
 
     r = simulate_fmu(str(S.fmu_path()), fmi_type="ModelExchange", solver="CVode", relative_tolerance=rtol,
                      start_values={"contact_auto": True, "contact_left": 0, "contact_right": 0,
-                                   "zH": X[8] + 0.05 - z.min(), "knee": 2 if knee == "RK" else 1},
+                                   "knee": 2 if knee == "RK" else 1, **case_start(case, knee)},
                      stop_time=T, output_interval=1e-3, output=S.X_NAMES + S.XD_NAMES, logger=logger,
                      debug_logging=True)
     y = np.array([r[n][-1] for n in S.X_NAMES + S.XD_NAMES])
     return y, events_from_log(log)
 
 
-def test_model_exchange_gives_the_events_and_final_state_of_co_simulation():
-    """The issue's drop under fmpy's CVode at rtol 1e-10: the whole second (it used to stop at 0.4952 s with
-    an event iteration that did not settle), the event instants of CS (1e-6 s) and its final state (1e-6).
-    (At rtol 1e-8 it runs the whole second too, with the same instants; its final state is within 1e-4.)"""
-    y_cs, ev_cs, _, _ = drop_5cm(1e-3)
-    y_me, ev_me = me_drop_5cm(1e-10)
-    t_cs, t_me = np.unique(np.round(ev_cs["time"], 7)), np.unique(np.round(ev_me["time"], 7))
-    print("CS instants", t_cs, "\nME instants", t_me, "\nfinal |ME - CS|", np.abs(y_me - y_cs).max())
-    assert len(t_me) == len(t_cs)
-    np.testing.assert_allclose(t_me, t_cs, rtol=0, atol=1e-6)
-    np.testing.assert_allclose(y_me, y_cs, rtol=0, atol=1e-6)
-    y8, ev8 = me_drop_5cm(1e-8)
-    assert len(np.unique(np.round(ev8["time"], 7))) == len(t_cs)
-    np.testing.assert_allclose(y8, y_cs, rtol=0, atol=1e-4)
+def test_the_tilted_rk_run_gives_the_same_events_with_1_and_10_ms_steps():
+    """The issue's second run (RK, zH = 0.9, q0 = 0.05, q5 = -0.03, dxH = 0.2, zero torques): toe landings,
+    lift-offs, roll-overs, slips and sticks, the same with 1 ms and 10 ms CS steps over the whole second."""
+    y1, ev1, n1, _ = drop_5cm(1e-3, case="tilted")
+    y10, ev10, n10, _ = drop_5cm(1e-2, case="tilted")
+    print(n1, "events, final |1 ms - 10 ms|", np.abs(y1 - y10).max())
+    assert n1 == n10 and len(ev1) == len(ev10) > 20
+    assert list(ev1["what"]) == list(ev10["what"]) and list(ev1["foot"]) == list(ev10["foot"])
+    np.testing.assert_allclose(ev1["time"], ev10["time"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(y1, y10, rtol=0, atol=1e-6)
+    assert {"touchdown", "lift-off", "roll-over", "slip", "stick"} <= set(ev1["what"])
+
+
+# the CVode tolerance at which each run meets the done-when figure (1e-6 in the events and the final state)
+ME_RTOL = {"drop": 1e-10, "tilted": 1e-11}
+
+
+@pytest.mark.parametrize("case", ["drop", "tilted"])
+def test_model_exchange_gives_the_events_and_final_state_of_co_simulation(case):
+    """The issue's two runs under fmpy's CVode at rtol 1e-7 .. 1e-12: every one runs the whole second (at
+    1e-10 the drop used to stop at 0.4952 s, and at 1e-7 and 1e-11 at 0.5774 s, the tilted run at 1e-10,
+    with an event iteration that did not settle: a corner released at the ground counted as touching down
+    at the same instant) with the event instants of CS; at ME_RTOL the instants to 1e-6 s and the final
+    state to 1e-6. What is left between ME and CS is CVode's global error: it falls with rtol (a model
+    disagreement would not), by a factor of ~500 from 1e-8 to 1e-11."""
+    y_cs, ev_cs, _, _ = drop_5cm(1e-3, case=case)
+    t_cs = np.unique(np.round(ev_cs["time"], 7))
+    err = {}
+    for rtol in (1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12):
+        y_me, ev_me = me_drop_5cm(rtol, case=case)
+        t_me = np.unique(np.round(ev_me["time"], 7))
+        assert len(t_me) == len(t_cs), (rtol, t_me, t_cs)
+        err[rtol] = np.abs(y_me - y_cs).max()
+        print(f"{case}: rtol {rtol:g}: final |ME - CS| {err[rtol]:.1e}, events |dt| {np.abs(t_me - t_cs).max():.1e}")
+        if rtol <= ME_RTOL[case]:
+            np.testing.assert_allclose(t_me, t_cs, rtol=0, atol=1e-6)
+            assert err[rtol] < 1e-6
+    assert err[1e-8] > 100 * err[1e-11] and err[1e-7] > err[1e-8] > err[1e-9] > err[1e-10] > err[1e-11]

@@ -1089,8 +1089,11 @@ int b7_event_trigger(const b7_model *m, const b7_contacts *ct, const double g[B7
     const double Ftol = 1e-10 * m->M * m->p.g;   /* select_mode's force tolerance */
     const int active = mask_of(ct->kind);
     int c, f, trigger = 0;
+    /* a free corner at half B7_TOUCH_TOL: below the offset its threshold gives a corner just released at
+     * the ground (g = z + B7_TOUCH_TOL >= B7_TOUCH_TOL there), so that a release is not a touchdown at
+     * the same instant (the event iteration cycled flat -> heel -> flat on an ill-posed roll-over) */
     for (c = 0; c < B7_NCORNERS; c++)
-        if (g[c] <= ((active & (1 << c)) ? Ftol : B7_TOUCH_TOL)) trigger |= 1 << c;
+        if (g[c] <= ((active & (1 << c)) ? Ftol : 0.5 * B7_TOUCH_TOL)) trigger |= 1 << c;
     /* friction: a sticking foot's mu Fz - |Fx| at the force tolerance; a sliding foot's slip velocity at half
      * B7_SLIP_TOL (below the offset its threshold gives a foot that has just started to slide) */
     for (f = 0; f < 2; f++)
