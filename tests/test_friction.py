@@ -21,16 +21,54 @@ DTH = [f"dth{i}" for i in range(1, 7)]
 REF = json.loads((Path(__file__).parent / "data" / "sticking_reference.json").read_text())
 
 
-def held_slide(mu, knee, v0=1.0, T=0.08, h=1e-3, Kp=3000.0, Kd=60.0):
+SKIS = {"Lp": 1.6, "lp": 0.8}   # feet 1.6 m long, the ankle at the middle: the robot cannot tip at mu <= 1
+
+
+def sliding_torques(knee, mu, params, v0, g=9.81):
+    """Joint torques of the rigid slide (every body at v0, decelerating at mu g, both flat feet sliding
+    forward, friction -mu Fz at the sole: the ankle wrench (Fx, Fz, My + hp Fx)), from the core's D, H, Q,
+    B and contact rows by numpy: D X'' + H + Q = B Gamma + sum_f [A_z - mu (A_x + hp A_angle)]^T Fz_f +
+    A_angle^T My_f. The one free split between the feet is chosen for the largest smallest corner force
+    (statics only: the deceleration is measured from the FMU). Returns (Gamma, smallest corner force N)."""
+    c = Core(knee, params)
+    X, _ = c.default_state()
+    Xd = np.zeros(9)
+    Xd[7] = v0
+    D, H, Q = c.dynamics_terms(X, Xd)
+    A = np.vstack([c.contact_rows(f, "flat", X)[0] for f in ("left", "right")])
+    hp = c.params["hp"]
+    M = np.zeros((9, 10))
+    M[:, :6] = c.input_matrix()
+    for f in range(2):
+        M[:, 6 + 2 * f] = A[3 * f + 1] - mu * (A[3 * f] + hp * A[3 * f + 2])
+        M[:, 7 + 2 * f] = A[3 * f + 2]
+    Xdd = np.zeros(9)
+    Xdd[7] = -mu * g
+    rhs = D @ Xdd + H + Q
+    sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    null = np.linalg.svd(M)[2][-1]
+
+    def smallest(x):
+        return min(min(c.corner_forces(X, f, "flat", [-mu * x[6 + 2 * i], x[6 + 2 * i], x[7 + 2 * i] - hp * mu * x[6 + 2 * i]]))
+                   for i, f in enumerate(("left", "right")))
+    sol = max((sol + t * null for t in np.linspace(-2000, 2000, 801)), key=smallest)
+    assert np.abs(M @ sol - rhs).max() < 1e-9
+    return sol[:6], smallest(sol)
+
+
+def held_slide(mu, knee, v0=1.0, T=0.08, h=1e-3, Kp=3000.0, Kd=60.0, params=SKIS):
     """Default double support moving forward at v0 (every body), contact_auto, joints held at the start
-    pose by PD on th (1 ms sample and hold). Returns times, dxCoM, slips, the energy/work records."""
+    pose by PD on th (1 ms sample and hold) around the rigid slide's torques (sliding_torques, also the
+    start's inputs). Returns times, dxCoM, slips, the energy/work records."""
+    Gff, _ = sliding_torques(knee, mu, params, v0)
     s = S.Slave(logging=True)
-    s.start({"dxH": v0}, params={"contact_auto": True, "mu": mu, "knee": knee})
+    s.start({"dxH": v0, **{f"Gamma{i + 1}": float(g) for i, g in enumerate(Gff)}},
+            params={"contact_auto": True, "mu": mu, "knee": knee, **params})
     th0 = s.real(*TH)
     ts, vs, slips, rows = [], [], [], []
     for _ in range(int(round(T / h))):
         th, dth = s.real(*TH), s.real(*DTH)
-        G = -Kp * (th - th0) - Kd * dth
+        G = Gff - Kp * (th - th0) - Kd * dth
         s.set(**{f"Gamma{i + 1}": float(g) for i, g in enumerate(G)})
         E0, c0 = s.get("Ekin") + s.get("Epot"), s.get("event_count")
         ts.append(s.t)
@@ -43,12 +81,26 @@ def held_slide(mu, knee, v0=1.0, T=0.08, h=1e-3, Kp=3000.0, Kd=60.0):
 
 
 @pytest.mark.parametrize("knee", ["CK", "RK"])
-def test_a_rigid_robot_sliding_on_both_feet_decelerates_at_mu_g(knee):
-    mu = 0.1
+def test_the_default_feet_cannot_carry_a_rigid_slide_beyond_mu_0_17(knee):
+    """Why the mu g check uses long feet: a rigid robot decelerating at mu g needs its centre of pressure
+    mu z_CoM = 0.83 mu m ahead of its CoM (moments about the CoM), and the joint torques leave one
+    internal force between the feet: with the default feet (front toe 0.22 m ahead, rear toe 0.06 m) no
+    torques keep all four corners pushing beyond mu ~ 0.17. There the robot tips over a toe, as it did at
+    mu >= 0.2 with the PD alone, whose 1 ms sample and hold then destabilised the lifted light foot
+    (Kd h / I_foot = 60 * 1e-3 / 0.0066 = 9 > 2: the integrator failure at h = 2e-9 s; physics and the
+    controller, not the sliding dynamics). With 1.6 m feet the slide is feasible up to mu = 0.8."""
+    assert sliding_torques(knee, 0.1, {}, 1.0)[1] > 30
+    assert sliding_torques(knee, 0.2, {}, 1.0)[1] < -10
+    assert sliding_torques(knee, 0.8, SKIS, 1.0)[1] > 5
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.2, 0.4, 0.6, 0.8])
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_a_rigid_robot_sliding_on_both_feet_decelerates_at_mu_g(knee, mu):
     ts, vs, slips, rows = held_slide(mu, knee)
     assert all(sl == (1, 1) for sl in slips[1:]), slips[:5]          # both feet slide forward throughout
     a = np.polyfit(ts, vs, 1)[0]
-    print(knee, "deceleration", -a, "mu g", mu * 9.81)
+    print(knee, mu, "deceleration / mu g", -a / (mu * 9.81))
     assert -a == pytest.approx(mu * 9.81, rel=0.01)
     # friction never does positive work: the energy changes by at most the actuators' work (within the
     # integrator's 1e-10 tolerance and the sample-and-hold torques' exact work Gamma . dth)
