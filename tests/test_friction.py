@@ -229,3 +229,56 @@ def test_model_exchange_gives_the_events_and_final_state_of_co_simulation(case):
             np.testing.assert_allclose(t_me, t_cs, rtol=0, atol=1e-6)
             assert err[rtol] < 1e-6
     assert err[1e-8] > 100 * err[1e-11] and err[1e-7] > err[1e-8] > err[1e-9] > err[1e-10] > err[1e-11]
+
+
+# ---- the shipped gaits: they stick at mu = 0.8, and slip (and the FMU says so) at mu = 0.05 --------
+GAITS = Path(__file__).resolve().parents[1] / "examples" / "data"
+
+
+def walk_at(knee, mu, steps=3):
+    """A shipped gait (examples/data/gait_<knee>_0.4.npz) walked by biped7.gait.walk with the FMU's mu
+    set; the result, or the rows up to a failure (the error's .result) and the error."""
+    from biped7 import gait as G
+    from biped7.errors import SimulationError
+    from biped7.orbit import WalkStopped
+    g = G.load(GAITS / f"gait_{knee}_0.4.npz")
+    try:
+        return G.walk(g, steps, params=dict(g.params, mu=mu), progress=False), None
+    except (SimulationError, WalkStopped) as e:
+        return e.result, e
+
+
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_the_shipped_gaits_stick_at_mu_0_8_as_without_friction(knee):
+    """mu = 0.8: every foot sticks (slip outputs 0, no slip/stick event) and the steps are those of mu = 100
+    (the sticking-only contact): touchdowns at the same instants (1e-9 s), positions within 1e-3 rad.
+    (Not to round-off: at each touchdown the trailing toe's sticking impulse leaves the cone of mu = 0.8,
+    and the frictional impact lets it go at once instead of 2 us later; the swing foot's velocity
+    differs by up to 0.05 rad/s after that.)"""
+    r, err = walk_at(knee, 0.8)
+    ref, err_ref = walk_at(knee, 100.0)
+    assert err is None and err_ref is None
+    assert np.all(r["slip_left"] == 0) and np.all(r["slip_right"] == 0)
+    assert np.all(r["vslip_left"] == 0) and np.all(r["vslip_right"] == 0)
+    assert not {"slip", "stick"} & set(r.events["what"]) and "touchdown" in set(r.events["what"])
+    assert len(r.touchdowns) == len(ref.touchdowns) >= 3
+    np.testing.assert_allclose([t for t, _ in r.touchdowns], [t for t, _ in ref.touchdowns], rtol=0, atol=1e-9)
+    assert [f for _, f in r.touchdowns] == [f for _, f in ref.touchdowns]
+    assert max(np.abs(r[n] - ref[n]).max() for n in S.X_NAMES) < 1e-3
+
+
+def test_at_mu_0_05_a_shipped_gait_slips_and_the_fmu_says_so():
+    """mu = 0.05: the CK gait's stance foot cannot hold the gait's forces and slides: slip events in the
+    events table (from the FMU's logEvents lines), slip_* = +-1 and |vslip_*| > 1e-3 m/s in the outputs,
+    before the walk stops (the robot, sliding, falls: the walk raises with the rows so far)."""
+    r, err = walk_at("CK", 0.05)
+    print("stopped:", err)
+    assert "slip" in set(r.events["what"])
+    slipping = (r["slip_left"] != 0) | (r["slip_right"] != 0)
+    assert slipping.sum() >= 10 and set(np.unique(r["slip_left"])) | set(np.unique(r["slip_right"])) <= {-1, 0, 1}
+    vs = np.maximum(np.abs(np.where(r["slip_left"] != 0, r["vslip_left"], 0)),
+                    np.abs(np.where(r["slip_right"] != 0, r["vslip_right"], 0)))
+    assert vs.max() > 1e-3
+    # at mu = 0.8 the same gait never slips (test above): the slip is the friction's
+    r8, _ = walk_at("CK", 0.8, steps=1)
+    assert not ((r8["slip_left"] != 0) | (r8["slip_right"] != 0)).any()
