@@ -794,13 +794,6 @@ fmi2Status fmu_model_directional_derivative(fmu_instance *inst, const fmi2ValueR
             return fmi2Error;
         }
     }
-    if ((s->ct.slip[0] && s->ct.kind[0] != B7_NONE) || (s->ct.slip[1] && s->ct.kind[1] != B7_NONE)) {
-        /* the exact derivatives are those of the sticking modes (biped7_derivatives.c): not of a sliding one */
-        snprintf(why, n, "at t = %s the %s foot slides (Coulomb friction, slip_%s = %d): the directional derivatives "
-                 "of a sliding mode are not available", shortest_num(s->t).s, s->ct.slip[0] ? "left" : "right",
-                 s->ct.slip[0] ? "left" : "right", s->ct.slip[0] ? s->ct.slip[0] : s->ct.slip[1]);
-        return fmi2Error;
-    }
     memset(&dd, 0, sizeof dd);
     memcpy(dd.sim.X, dX, sizeof dX);
     memcpy(dd.sim.Xd, dXd, sizeof dXd);

@@ -282,3 +282,68 @@ def test_at_mu_0_05_a_shipped_gait_slips_and_the_fmu_says_so():
     # at mu = 0.8 the same gait never slips (test above): the slip is the friction's
     r8, _ = walk_at("CK", 0.8, steps=1)
     assert not ((r8["slip_left"] != 0) | (r8["slip_right"] != 0)).any()
+
+
+# ---- fmi2GetDirectionalDerivative while a foot slides ------------------------------------------
+DER_NAMES = S.XD_NAMES + S.XDD_NAMES
+SLIDE_OUTS = S.XDD_NAMES + S.F_NAMES + ["vslip_left", "vslip_right", "xCoPL", "xCoPR"]
+V = 0.3 / (0.8 * np.cos(0.1))      # dq3 = dq4 = -V holds the right ankle still while the hip moves at 0.3 m/s
+SLIDES = {
+    "both flat sliding": (dict(dxH=1.0), 0.1, (1, 1), (1, 1)),
+    "left flat sliding, right toe sticking": (dict(dxH=0.3, dq3=-V, dq4=-V), 0.2, (1, 3), (1, 0)),
+    "left toe and right flat sliding backward": (dict(q5=-0.3, dxH=-0.05), 0.2, (3, 1), (-1, -1)),
+}
+
+
+@pytest.mark.parametrize("gains", [(20.0, 100.0), (0.0, 0.0)], ids=["ME-Baumgarte", "no-stabilisation"])
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+@pytest.mark.parametrize("case", list(SLIDES))
+def test_directional_derivatives_while_a_foot_slides_are_those_of_the_sliding_dynamics(case, knee, gains):
+    """fmi2GetDirectionalDerivative in a sliding mode (the non-symmetric KKT system differentiated, issue 15):
+    the Jacobian of der(x) and of the outputs (accelerations, forces, slip velocities, centres of pressure)
+    w.r.t. the 18 states and 6 torques equals central differences of the FMU's own fmi2GetDerivatives and
+    outputs (relative 1e-7), off the contacts by 1e-4 where Baumgarte's terms act (gains (0, 0): the
+    dynamics Co-Simulation integrates)."""
+    from me_support import ME
+    start, mu, modes, slips = SLIDES[case]
+    rng = np.random.default_rng(len(case) + len(knee) + int(gains[0]))
+    me = ME().start(start=start, knee=knee, contact_auto=True, mu=mu, baumgarte_alpha=gains[0],
+                    baumgarte_beta=gains[1])
+    try:
+        sl = (me.get("slip_left"), me.get("slip_right"))
+        assert (me.get("mode_left"), me.get("mode_right")) == modes and sl == slips
+        G = rng.uniform(-5, 5, 6)
+        me.set(**{f"Gamma{i + 1}": g for i, g in enumerate(G)})
+        x = me.x()
+        if gains[0] > 0:
+            x[:9] += rng.uniform(-1e-4, 1e-4, 9)
+        me.set_x(0.0, x)
+        names, knowns = DER_NAMES + SLIDE_OUTS, S.X_NAMES + S.XD_NAMES + [f"Gamma{i}" for i in range(1, 7)]
+        J = np.array([me.fmu.getDirectionalDerivative([me.vr[n] for n in names], [me.vr[k]], [1.0])
+                      for k in knowns]).T
+
+        def values(xx, GG):
+            me.set(**{f"Gamma{i + 1}": g for i, g in enumerate(GG)})
+            me.set_x(0.0, xx)
+            return np.concatenate([me.dx(), me.real(*SLIDE_OUTS)])
+        FD = np.zeros_like(J)
+        for j in range(18):
+            h = 1e-6 * max(1.0, abs(x[j]))
+            e = np.zeros(18)
+            e[j] = h
+            FD[:, j] = (values(x + e, G) - values(x - e, G)) / (2 * h)
+        for j in range(6):
+            e = np.zeros(6)
+            e[j] = 1e-3
+            FD[:, 18 + j] = (values(x, G + e) - values(x, G - e)) / 2e-3
+        values(x, G)
+        err = np.abs(J - FD) / np.abs(FD).max()
+        i, j = np.unravel_index(np.argmax(err), err.shape)
+        print(case, knee, gains, "slip", sl, f"max rel |J - FD| {err.max():.1e} at d{names[i]}/d{knowns[j]}")
+        assert err.max() < 1e-7
+        # the sliding foot's slip velocity and friction force move: the derivatives are not those of a sticking foot
+        f = 0 if sl[0] else 1
+        assert np.abs(J[names.index(["vslip_left", "vslip_right"][f])]).max() > 0.1
+        assert not me.errors()
+    finally:
+        me.free()

@@ -539,6 +539,192 @@ b7_status b7_kinematics_dir(const b7_model *m, const double X[B7_NX], const doub
     return B7_OK;
 }
 
+/* ---- sliding feet (Coulomb friction: fd_slide of biped7_contact.c) ------------------------ */
+/* Kept rows A (a sliding foot's x row dropped) and force directions At (a sliding foot's z row:
+ * A_z - slip mu (A_x - rz A_q), rz the flat sole's height below the ankle, 0 for heel/toe). fd_slide
+ * solves D X''s = f + At^T lam, A X''s + A'X' = 0; b7_baumgarte_apply (Model Exchange) then adds
+ * v = D^-1 A^T mu with A v = -(alpha A X' + beta (c - c*)). Differentiated at the fixed solution:
+ *   [D -At^T; A 0] [dX''s; dlam] = [B dGamma - dr; -da],  r = D X''s + H + Q - At^T lam,  a = A X''s + A'X'
+ *   [D -A^T;  A 0] [dv;   dmu ]  = [-ds; -dg],             s = D v - A^T mu,  g = A v + alpha A X' + beta c
+ * with dr, da, ds, dg (and d vslip = d(A_x X')) from one stencil along the line (every term of degree <= 4
+ * in e: exact with 6 points, file comment). The outputs: F of a sliding foot's x row = -slip mu lam_z,
+ * a flat one's moment lam_q - rz Fx (fd_slide), plus mu on the kept rows (b7_baumgarte_apply). The
+ * non-symmetric KKT systems are solved densely (Gaussian elimination, partial pivoting); dependent kept
+ * rows make them singular: an error, as fd_slide's own solve. */
+typedef struct {
+    const b7_contacts *ct;
+    int n, foot_of[B7_MAXROWS], row_of[B7_MAXROWS];
+    double Xdds[B7_NX], lam[B7_MAXROWS], v[B7_NX], mu[B7_MAXROWS], alpha, beta;
+} slide_ctx;
+
+/* rz of a flat sole along the line (sole_rz of biped7_contact.c on the line's trigonometry) */
+static double rz_trig(const b7_model *m, const b7_trig *t, int f)
+{
+    const int iq = f == 0 ? 0 : 5;
+    return 0.5 * ((-m->p.lp * t->s[iq] - m->p.hp * t->c[iq]) + (m->lp1 * t->s[iq] - m->p.hp * t->c[iq]));
+}
+
+/* the force direction of kept row k (At_k) from the foot's rows A_f */
+static void slide_dir_row(const b7_model *m, const b7_contacts *ct, int f, int r, const double *Af, double rz,
+                          double at[B7_NX])
+{
+    int i;
+    memcpy(at, Af + B7_NX * r, B7_NX * sizeof at[0]);
+    if (ct->slip[f] && r == 1) {
+        const double cf = -ct->slip[f] * m->p.mu;
+        for (i = 0; i < B7_NX; i++) at[i] += cf * (Af[i] - (ct->kind[f] == B7_FLAT ? rz * Af[2 * B7_NX + i] : 0));
+    }
+}
+
+/* [r (9), a (n), s (9), g (n), A_x X' of each foot (2)] along the line */
+static void fn_slide(const b7_model *m, const b7_trig *t, const double X[B7_NX], const double Xd[B7_NX],
+                     const void *vctx, double *out)
+{
+    const slide_ctx *p = vctx;
+    double D[81], H[B7_NX], Q[B7_NX], A[2][3 * B7_NX], ad[2][3], c[2][3];
+    const int n = p->n;
+    int f, k, i, nf[2];
+    b7_terms_from_trig(m, t, Xd, D, H, Q);
+    for (f = 0; f < 2; f++)
+        nf[f] = p->ct->kind[f] == B7_NONE ? 0 : b7_contact_rows_trig(m, t, X, Xd, f, p->ct->kind[f], A[f], ad[f], c[f]);
+    for (i = 0; i < B7_NX; i++) {
+        out[i] = H[i] + Q[i] + dot9(D + 9 * i, p->Xdds);
+        out[B7_NX + n + i] = dot9(D + 9 * i, p->v);
+    }
+    for (k = 0; k < n; k++) {
+        const int fk = p->foot_of[k], r = p->row_of[k];
+        const double *a = A[fk] + B7_NX * r;
+        double at[B7_NX];
+        slide_dir_row(m, p->ct, fk, r, A[fk], p->ct->kind[fk] == B7_FLAT ? rz_trig(m, t, fk) : 0, at);
+        for (i = 0; i < B7_NX; i++) {
+            out[i] -= at[i] * p->lam[k];
+            out[B7_NX + n + i] -= a[i] * p->mu[k];
+        }
+        out[B7_NX + k] = ad[fk][r] + dot9(a, p->Xdds);
+        out[2 * B7_NX + n + k] = dot9(a, p->v) + p->alpha * dot9(a, Xd) + p->beta * c[fk][r];
+    }
+    for (f = 0; f < 2; f++) out[2 * B7_NX + 2 * n + f] = nf[f] ? dot9(A[f], Xd) : 0;
+}
+
+/* [D -G^T; A 0] [x; y] = [r; c] (n rows) by Gaussian elimination with partial pivoting; 0: singular */
+static int kkt_solve(const double D[81], const double G[][B7_NX], const double A[][B7_NX], int n,
+                     const double r[B7_NX], const double *c, double x[B7_NX], double *y)
+{
+    double K[B7_NX + B7_MAXROWS][B7_NX + B7_MAXROWS + 1], sol[B7_NX + B7_MAXROWS], kmax = 0;
+    const int N = B7_NX + n;
+    int i, j, k;
+    memset(K, 0, sizeof K);
+    for (i = 0; i < B7_NX; i++) {
+        for (j = 0; j < B7_NX; j++) K[i][j] = D[9 * i + j];
+        for (k = 0; k < n; k++) K[i][B7_NX + k] = -G[k][i];
+        K[i][N] = r[i];
+    }
+    for (k = 0; k < n; k++) {
+        for (j = 0; j < B7_NX; j++) K[B7_NX + k][j] = A[k][j];
+        K[B7_NX + k][N] = c[k];
+    }
+    for (i = 0; i < N; i++) for (j = 0; j < N; j++) if (fabs(K[i][j]) > kmax) kmax = fabs(K[i][j]);
+    for (k = 0; k < N; k++) {
+        int piv = k;
+        for (i = k + 1; i < N; i++) if (fabs(K[i][k]) > fabs(K[piv][k])) piv = i;
+        if (!(fabs(K[piv][k]) > 1e-12 * kmax)) return 0;
+        if (piv != k)
+            for (j = k; j <= N; j++) { const double tmp = K[k][j]; K[k][j] = K[piv][j]; K[piv][j] = tmp; }
+        for (i = k + 1; i < N; i++) {
+            const double fct = K[i][k] / K[k][k];
+            if (fct == 0) continue;
+            for (j = k; j <= N; j++) K[i][j] -= fct * K[k][j];
+        }
+    }
+    for (k = N - 1; k >= 0; k--) {
+        double sum = K[k][N];
+        for (j = k + 1; j < N; j++) sum -= K[k][j] * sol[j];
+        sol[k] = sum / K[k][k];
+    }
+    memcpy(x, sol, B7_NX * sizeof x[0]);
+    for (k = 0; k < n; k++) y[k] = sol[B7_NX + k];
+    return 1;
+}
+
+/* The values (val: fd_slide's, Baumgarte-stabilised with alpha, beta) and their derivatives along
+ * (dX, dXd, dGamma): dXdd, dF (layout of b7_fd_result.F) and d vslip of the sliding feet. */
+static b7_status slide_outputs_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX],
+                                   const double Gamma[B7_NU], const b7_contacts *ct, double alpha, double beta,
+                                   const double dX[B7_NX], const double dXd[B7_NX], const double dGamma[B7_NU],
+                                   b7_fd_result *val, double dXdd[B7_NX], double dF[B7_MAXROWS], double dvslip[2],
+                                   char *reason, size_t rn)
+{
+    slide_ctx p;
+    b7_fd_result fs;
+    b7_trig t;
+    b7_line l;
+    double D[81], A[2][3 * B7_NX], Ak[B7_MAXROWS][B7_NX], Gk[B7_MAXROWS][B7_NX], rz[2] = {0, 0};
+    double d[2 * B7_NX + 2 * B7_MAXROWS + 2], rhs[B7_NX], cc[B7_MAXROWS], xs[B7_NX], dl[B7_MAXROWS];
+    double dv[B7_NX] = {0}, dmu[B7_MAXROWS] = {0};
+    int f, k, i, r, nf[2];
+    b7_status st = b7_forward_dynamics_ct(m, X, Xd, Gamma, ct, &fs, reason, rn);
+    if (st != B7_OK) return st;
+    *val = fs;
+    if ((alpha != 0 || beta != 0) && (st = b7_baumgarte_apply(m, X, Xd, ct, alpha, beta, val, reason, rn)) != B7_OK)
+        return st;
+    memset(&p, 0, sizeof p);
+    p.ct = ct;
+    p.alpha = alpha;
+    p.beta = beta;
+    memcpy(p.Xdds, fs.Xdd, sizeof p.Xdds);
+    for (i = 0; i < B7_NX; i++) p.v[i] = val->Xdd[i] - fs.Xdd[i];
+    b7_trig_eval(m, X, &t);
+    b7_terms_from_trig(m, &t, NULL, D, NULL, NULL);
+    for (f = 0; f < 2; f++) {
+        nf[f] = ct->kind[f] == B7_NONE ? 0 : b7_contact_rows_trig(m, &t, X, Xd, f, ct->kind[f], A[f], NULL, NULL);
+        if (ct->kind[f] == B7_FLAT) rz[f] = rz_trig(m, &t, f);
+        for (r = 0; r < nf[f]; r++) {
+            if (ct->slip[f] && r == 0) continue;
+            k = p.n++;
+            p.foot_of[k] = f;
+            p.row_of[k] = r;
+            memcpy(Ak[k], A[f] + B7_NX * r, sizeof Ak[k]);
+            slide_dir_row(m, ct, f, r, A[f], rz[f], Gk[k]);
+            /* fd_slide's multiplier (its F: a sliding flat foot's moment less rz Fx), and Baumgarte's */
+            p.lam[k] = fs.F[3 * f + r] + (ct->slip[f] && ct->kind[f] == B7_FLAT && r == 2 ? rz[f] * fs.F[3 * f] : 0);
+            p.mu[k] = val->F[3 * f + r] - fs.F[3 * f + r];
+        }
+    }
+    line_init(m, &t, X, Xd, dX, dXd, &l);
+    line_derivative(m, &l, 6, fn_slide, &p, 2 * B7_NX + 2 * p.n + 2, d);
+    b7_apply_input(m, dGamma, rhs);
+    for (i = 0; i < B7_NX; i++) rhs[i] -= d[i];
+    for (k = 0; k < p.n; k++) cc[k] = -d[B7_NX + k];
+    if (!kkt_solve(D, (const double (*)[B7_NX])Gk, (const double (*)[B7_NX])Ak, p.n, rhs, cc, xs, dl)) {
+        b7_reason(reason, rn, "the differentiated dynamics with sliding feet are singular (dependent contact rows)");
+        return B7_ERR_SINGULAR;
+    }
+    if (alpha != 0 || beta != 0) {
+        for (i = 0; i < B7_NX; i++) rhs[i] = -d[B7_NX + p.n + i];
+        for (k = 0; k < p.n; k++) cc[k] = -d[2 * B7_NX + p.n + k];
+        if (!kkt_solve(D, (const double (*)[B7_NX])Ak, (const double (*)[B7_NX])Ak, p.n, rhs, cc, dv, dmu)) {
+            b7_reason(reason, rn, "the differentiated Baumgarte terms with sliding feet are singular (dependent contact rows)");
+            return B7_ERR_SINGULAR;
+        }
+    }
+    for (i = 0; i < B7_NX; i++) dXdd[i] = xs[i] + dv[i];
+    memset(dF, 0, B7_MAXROWS * sizeof dF[0]);
+    for (k = 0; k < p.n; k++) dF[3 * p.foot_of[k] + p.row_of[k]] = dl[k];
+    for (f = 0; f < 2; f++) {
+        dvslip[f] = 0;
+        if (!ct->slip[f] || ct->kind[f] == B7_NONE) continue;
+        dvslip[f] = d[2 * B7_NX + 2 * p.n + f];
+        dF[3 * f] = -ct->slip[f] * m->p.mu * dF[3 * f + 1];
+        if (ct->kind[f] == B7_FLAT) {
+            const int iq = f == 0 ? 0 : 5;
+            const double drz = (0.5 * (m->lp1 - m->p.lp) * t.c[iq] + m->p.hp * t.s[iq]) * dX[iq];
+            dF[3 * f + 2] -= drz * fs.F[3 * f] + rz[f] * dF[3 * f];
+        }
+    }
+    for (k = 0; k < p.n; k++) dF[3 * p.foot_of[k] + p.row_of[k]] += dmu[k];
+    return B7_OK;
+}
+
 /* ---- every continuous output of b7_sim_outputs and the event indicators ------------------ */
 
 b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double Xd[B7_NX], const double Gamma[B7_NU],
@@ -547,22 +733,38 @@ b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double 
                          char *reason, size_t reason_len)
 {
     b7_fd_prep p;
+    b7_fd_result val;
     b7_trig t;
     double worst = -1;
+    const int slide = (ct->slip[0] && ct->kind[0] != B7_NONE) || (ct->slip[1] && ct->kind[1] != B7_NONE);
     int f, k;
     b7_status st = check_dir(dX, B7_NX, "dX", reason, reason_len);
     if (st == B7_OK) st = check_dir(dXd, B7_NX, "dXd", reason, reason_len);
     if (st == B7_OK) st = check_dir(dGamma, B7_NU, "dGamma", reason, reason_len);
-    if (st == B7_OK) st = prep_init(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], ct, alpha, beta, &p, reason, reason_len);
     if (st == B7_OK) st = b7_kinematics_dir(m, X, Xd, dX, dXd, &d->kin, reason, reason_len);
     if (st != B7_OK) return st;
-    d->fd = p.fd;                       /* the counts and flags; the values are overwritten below */
-    prep_dir(m, &p, dX, dXd, dGamma, 6, d->fd.Xdd, d->fd.F);
-    t = p.t;
+    d->vslip[0] = d->vslip[1] = 0;      /* the outputs' vslip is 0 while sticking or free */
+    if (slide) {
+        double dXdd[B7_NX], dF[B7_MAXROWS], dv[2];
+        st = slide_outputs_dir(m, X, Xd, Gamma, ct, alpha, beta, dX, dXd, dGamma, &val, dXdd, dF, dv, reason, reason_len);
+        if (st != B7_OK) return st;
+        d->fd = val;
+        memcpy(d->fd.Xdd, dXdd, sizeof dXdd);
+        memcpy(d->fd.F, dF, sizeof dF);
+        memcpy(d->vslip, dv, sizeof dv);
+        b7_trig_eval(m, X, &t);
+    } else {
+        st = prep_init(m, X, Xd, Gamma, ct->kind[0], ct->kind[1], ct, alpha, beta, &p, reason, reason_len);
+        if (st != B7_OK) return st;
+        d->fd = p.fd;                   /* the counts and flags; the values are overwritten below */
+        val = p.fd;
+        prep_dir(m, &p, dX, dXd, dGamma, 6, d->fd.Xdd, d->fd.F);
+        t = p.t;
+    }
     d->constraint_error = 0;
     for (f = 0; f < 2; f++) {
         const b7_contact kind = ct->kind[f];
-        const double *F = p.fd.F + 3 * f, *dF = d->fd.F + 3 * f;
+        const double *F = val.F + 3 * f, *dF = d->fd.F + 3 * f;
         double A[3 * B7_NX], c[3], dc[3] = {0, 0, 0};
         const int nr = b7_contact_rows_trig(m, &t, X, NULL, f, kind, A, NULL, c);
         for (k = 0; k < nr; k++) {
