@@ -251,10 +251,11 @@ def walk_at(knee, mu, steps=3):
 @pytest.mark.parametrize("knee", ["CK", "RK"])
 def test_the_shipped_gaits_stick_at_mu_0_8_as_without_friction(knee):
     """mu = 0.8: every foot sticks (slip outputs 0, no slip/stick event) and the steps are those of mu = 100
-    (the sticking-only contact): touchdowns at the same instants (1e-9 s), positions within 1e-3 rad.
-    (Not to round-off: at each touchdown the trailing toe's sticking impulse leaves the cone of mu = 0.8,
-    and the frictional impact lets it go at once instead of 2 us later; the swing foot's velocity
-    differs by up to 0.05 rad/s after that.)"""
+    (the sticking-only contact): the same feet touch down at the same instants to 1e-5 s (1 % of a
+    communication step), positions within 1e-3 rad. (Not to round-off: at each touchdown the trailing
+    toe's sticking impulse leaves the cone of mu = 0.8 and the frictional impact lets it go at once
+    instead of microseconds later; the IPOPT gaits shipped since stop 14 land heel first and the next
+    touchdowns move by 3e-9 s (CK) and 6.6e-6 s (RK); the Bezier gaits before them moved < 1e-9 s.)"""
     r, err = walk_at(knee, 0.8)
     ref, err_ref = walk_at(knee, 100.0)
     assert err is None and err_ref is None
@@ -262,18 +263,23 @@ def test_the_shipped_gaits_stick_at_mu_0_8_as_without_friction(knee):
     assert np.all(r["vslip_left"] == 0) and np.all(r["vslip_right"] == 0)
     assert not {"slip", "stick"} & set(r.events["what"]) and "touchdown" in set(r.events["what"])
     assert len(r.touchdowns) == len(ref.touchdowns) >= 3
-    np.testing.assert_allclose([t for t, _ in r.touchdowns], [t for t, _ in ref.touchdowns], rtol=0, atol=1e-9)
+    np.testing.assert_allclose([t for t, _ in r.touchdowns], [t for t, _ in ref.touchdowns], rtol=0, atol=1e-5)
     assert [f for _, f in r.touchdowns] == [f for _, f in ref.touchdowns]
     assert max(np.abs(r[n] - ref[n]).max() for n in S.X_NAMES) < 1e-3
 
 
 def test_at_mu_0_05_a_shipped_gait_slips_and_the_fmu_says_so():
-    """mu = 0.05: the CK gait's stance foot cannot hold the gait's forces and slides: slip events in the
-    events table (from the FMU's logEvents lines), slip_* = +-1 and |vslip_*| > 1e-3 m/s in the outputs,
-    before the walk stops (the robot, sliding, falls: the walk raises with the rows so far)."""
+    """mu = 0.05: the CK gait's stance foot cannot hold the gait's forces and slides: slip_* = +-1 and
+    |vslip_*| > 1e-3 m/s in the outputs, before the walk stops (the robot, sliding, falls: the walk raises
+    with the rows so far). The slide is in the events table (the FMU's logEvents lines) when it begins
+    after the start; the shipped gait's stance foot needs |Fx| / Fz = 0.05 at t = 0 already, so it
+    slides from the start, in the mode the start selects: slip_left = 1 and |FxL| = mu FzL there."""
     r, err = walk_at("CK", 0.05)
     print("stopped:", err)
-    assert "slip" in set(r.events["what"])
+    if r["slip_left"][0] != 0:
+        assert abs(abs(r["FxL"][0]) - 0.05 * r["FzL"][0]) < 1e-9 * r["FzL"][0]
+    else:
+        assert "slip" in set(r.events["what"])
     slipping = (r["slip_left"] != 0) | (r["slip_right"] != 0)
     assert slipping.sum() >= 10 and set(np.unique(r["slip_left"])) | set(np.unique(r["slip_right"])) <= {-1, 0, 1}
     vs = np.maximum(np.abs(np.where(r["slip_left"] != 0, r["vslip_left"], 0)),
