@@ -1,16 +1,15 @@
-"""Shared fixture of the orbit tests (tests/test_orbit*.py): one CI-size gait per session, optimised
-once and cached as a saved gait under the session's tmp dir (never in the repository)."""
+"""Shared fixture of the orbit tests (tests/test_orbit*.py): the CK gait at 0.4 m/s shipped with the
+examples (examples/data/gait_CK_0.4.npz, the optimiser's minimum-torque gait, written by
+examples/data/make_gaits.py), loaded once per session: no optimisation in the tests."""
+from pathlib import Path
+
 import pytest
 
 KNEE, SPEED = "CK", 0.4
+GAIT = Path(__file__).resolve().parents[1] / "examples" / "data" / f"gait_{KNEE}_{SPEED}.npz"
 
 
 @pytest.fixture(scope="session")
-def ci_gait(tmp_path_factory, built_fmu):
+def ci_gait(built_fmu):
     from biped7 import gait as G
-    path = tmp_path_factory.getbasetemp() / f"orbit_gait_{KNEE}_{SPEED}.npz"
-    if path.exists():
-        return G.load(path)
-    g = G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21)
-    g.save(path)
-    return g
+    return G.load(GAIT)

@@ -36,7 +36,7 @@ def test_default_lqr_walks_with_the_trunk_mass_20_percent_off(ci_gait):
 @pytest.fixture(scope="module")
 def maps(ci_gait, ctrl):
     return (orbit.step_map(ci_gait, ctrl, method="variational"),
-            orbit.step_map(ci_gait, ctrl, method="fd", h=1e-6))
+            orbit.step_map(ci_gait, ctrl, method="fd", h=2e-6))
 
 
 def test_lqr_designed_multipliers_inside_half(ctrl):
@@ -46,22 +46,42 @@ def test_lqr_designed_multipliers_inside_half(ctrl):
     assert ctrl.K.shape[1:] == (6, 12) and ctrl.dt == 2e-3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_step_map_routes_agree(maps):
     """The variational route (exact linearisation along the FMU's own closed-loop orbit, RK4 of the
-    sampled-data variational equation, saltation of the toe strike with the rear foot's release and
-    of the flat landing) and one-sided second-order differences of 48 single steps walked on the
-    FMU agree: J entry-wise to 1e-4 of its largest entry, the dominant multiplier to 3e-4 relative
-    (the finite differences' own spread between h = 3e-7 and 1e-6 is 2e-4)."""
+    sampled-data variational equation, then the landing differentiated through the C core's event
+    resolution: the toe strikes sliding, the rear foot released, the heel rolls the foot flat) and
+    fourth-order central differences of 48 single steps walked on the FMU agree: J entry-wise to
+    1e-4 of its largest entry (measured 1.4e-5; the finite differences' own spread between h = 1e-6
+    and 2e-6 is 7e-5), the three dominant multipliers to 1e-4 relative (measured 3e-6, 1.1e-5)."""
     v, f = maps
     assert v.J.shape == (12, 12) == f.J.shape
+    assert v.piece == f.piece == "toe"
     assert np.abs(v.J - f.J).max() < 1e-4 * np.abs(f.J).max()
     lv, lf = np.abs(v.multipliers[:3]), np.abs(f.multipliers[:3])
-    assert abs(lv[0] - lf[0]) < 3e-4 * lf[0]
-    assert np.all(np.abs(lv - lf) < 1e-3 * lf)
-    # the closed loop is stable, and the FMU agrees with the design model's own multipliers
-    # roughly (the design model linearises along the design, the FMU's orbit is the sampled one)
+    assert np.all(np.abs(lv - lf) < 1e-4 * lf)
+    # the closed loop is stable
     assert lf[0] < 0.5
+
+
+def test_landing_model_follows_the_fmu(ci_gait, ctrl, maps):
+    """The landing as the variational route models it is the one the FMU walks: the right toe
+    touches first and slides (its sticking impulse would leave the friction cone), the rear foot is
+    released, the heel comes down a moment later and the foot sticks flat; the section state of
+    that chain from the pre-impact state matches the FMU's own to 1e-9."""
+    v, _ = maps
+    info = v.details["landing"]
+    assert info["sequence"] == ((("none", "toe"), (0, 1)), (("none", "flat"), (0, 0)))
+    assert 0 < info["event_times"][1] < 1e-5
+    X0, Xd0, _ = orbit.fixed_point(ci_gait, ctrl.law, dt=ctrl.dt)
+    z0, zn, _, landing, _ = orbit._walk_one(ci_gait, ctrl.law, X0, Xd0, fmu=None, params=None, dt=ctrl.dt,
+                                                tolerance=1e-12)
+    assert landing == ("toe", "heel")
+    assert np.abs(info["z"] - zn).max() < 1e-9 * np.abs(zn).max()
+    # a sticking toe impact (the landing model before friction) is outside the cone: |Px| > mu Pz
+    core = orbit.LandingChain(ci_gait).core
+    Xm, Xdm = v.details["trace"][2][-1], v.details["trace"][3][-1]
+    imp = core.impact(Xm, Xdm, "none", "toe")[1]
+    assert abs(imp[3]) > ci_gait.params["mu"] * imp[4]
 
 
 def test_variational_flow_matches_the_fmu_inside_the_step(ci_gait, ctrl, maps):
@@ -89,7 +109,6 @@ def test_variational_flow_matches_the_fmu_inside_the_step(ci_gait, ctrl, maps):
     assert np.abs(P100 - J100).max() < 1e-6 * np.abs(J100).max()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_measured_step_error_ratio_approaches_the_largest_multiplier(ci_gait, ctrl, maps):
     v, _ = maps
     X0, Xd0, _ = orbit.fixed_point(ci_gait, ctrl.law, dt=ctrl.dt)
@@ -114,7 +133,6 @@ def test_open_loop_orbit_is_unstable(ci_gait):
         orbit.step_map(ci_gait, None, method="fd")
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_walk_with_the_lqr_returns_to_the_orbit(ci_gait, ctrl):
     r = G.walk(ci_gait, 6, controller=ctrl, progress=False, start={"dq6": ci_gait.start["dq6"] + 1e-3})
     se = G.step_errors(r, ci_gait)

@@ -23,22 +23,27 @@ forced by that offset at every step).
   torques held over dt), the model is linearised at every recorded state with the torque held
   there (:func:`biped7.linearize_trajectory`: the FMU's exact directional derivatives), the
   variational equation is integrated with m RK4 steps per sample interval (the feedback closed
-  with the law's own derivative at each sample: -K_j for the LQR), and the events of the landing
-  are crossed with their saltation matrices S = D + (f+ - D f-) g^T / (g^T f-) (D the plastic
-  impact's derivative, by central differences of the C core's impact; f the FMU's vector fields;
-  g the event function), the section being the last one: D (I - f- g^T / (g^T f-)).
-- ``'fd'``: one-sided second-order differences of whole steps walked on the FMU with contact_auto,
+  with the law's own derivative at each sample: -K_j for the LQR) up to just before the landing;
+  the landing (:class:`LandingChain`: microseconds, a sequence of events) is differentiated
+  through the C core's own event resolution (``b7_contact_resolve``, which the FMU runs: the
+  frictional impact, the Zeno rule, the mode selection, the projection), the event times located
+  by Newton, the flows between the events by RK4 of the core's dynamics in the mode (with the
+  slip state), by central differences of that chain: the product of the events' saltation
+  matrices and the short flows.
+- ``'fd'``: fourth-order central differences of whole steps walked on the FMU with contact_auto,
   the FMU's integrator at a tight tolerance; perturbations along the tangent directions of the
   contacts, the realised (projected) start states read back and regressed on.
 
 **The landing is a sequence of events, and the map is piecewise smooth there.** The gait lands its
-swing foot flat, heel and toe together, with the foot still turning. On the sampled closed loop's
-orbit the FMU sees: the rear foot's normal force reaching zero while the released leg brings the
-swing toe to the ground within its touch tolerance (1e-9 m) at the same instant (a toe impact with
-the rear foot released), a flight of microseconds, then the heel (both corners down: the section).
-Off the orbit the order can change (heel or toe first, or both within the touch tolerance), and each
-order is a different smooth piece (``PIECES``); :func:`step_map` returns every piece its route found
-and picks the one of the orbit's own sequence.
+swing foot flat, heel and toe together; on the sampled closed loop's orbit the FMU sees (Coulomb
+friction, mu = 0.8): the toe touches first, a fraction of a microsecond before the heel, and its
+sticking impulse would leave the friction cone (|Px| / Pz = 1.4), so it strikes sliding forward;
+the impact holds the rear foot's toe (the Zeno rule: it would leave slower than 1 mm/s), the mode
+selection releases the rear foot; then the heel comes down on the sliding toe (a roll-over toe ->
+flat) and the foot sticks flat: the section (the walking loop takes it at that roll-over). Off the orbit the order can change
+(heel or toe first, or both within the touch tolerance), and each order is a different smooth
+piece (``PIECES``); :func:`step_map` returns the piece of the orbit's own sequence (the finite
+differences every piece their steps found).
 """
 from __future__ import annotations
 
@@ -168,11 +173,12 @@ class Walker:
         sel = ev[(ev["foot"] == foot) & (ev["what"] == what) & (ev["time"] >= ta) & (ev["time"] < tb)]
         return float(sel["time"][0]) if len(sel) else None
 
-    def _touchdown_time(self, mark, foot, t0=-np.inf):
-        """The first touchdown of ``foot`` logged since ``mark`` (after t0), or None."""
+    def _touchdown_time(self, mark, foot, t0=-np.inf, whats=("touchdown",)):
+        """The first touchdown of ``foot`` (an event in ``whats``) logged since ``mark`` (after t0), or
+        None."""
         from .simulation import events_from_log
         ev = events_from_log(self.inst.log[mark:])
-        sel = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown") & (ev["time"] >= t0)]
+        sel = ev[(ev["foot"] == foot) & np.isin(ev["what"], whats) & (ev["time"] >= t0)]
         return float(sel["time"][0]) if len(sel) else None
 
     def walk(self, law, *, stance="left", steps=None, stop_time=None, record=None, trace=None,
@@ -328,7 +334,9 @@ class Walker:
             mark = len(inst.log)
             inst.do_step(self.t, self.dt)
             foot = "right" if swing == 1 else "left"
-            t_flat = self._touchdown_time(mark, foot, self.t)
+            # the second corner comes down as a touchdown (the first one left the ground again after
+            # its impact) or as a roll-over (it stayed down, e.g. sliding: toe -> flat)
+            t_flat = self._touchdown_time(mark, foot, self.t, ("touchdown", "roll-over"))
             if t_flat is None or self.state()[2][swing] != 1:
                 self.t += self.dt   # not flat yet: keep this step
                 continue
@@ -341,7 +349,7 @@ class Walker:
     def _landing_corners(self, mark, foot):
         from .simulation import events_from_log
         ev = events_from_log(self.inst.log[mark:])
-        ev = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown")]
+        ev = ev[(ev["foot"] == foot) & np.isin(ev["what"], ("touchdown", "roll-over"))]
         if len(ev) >= 2 and ev["time"][0] == ev["time"][1]:
             return ("flat",)
         return tuple(str(c) for c in ev["corner"])
@@ -654,10 +662,11 @@ def _tangent(gait, X, Xd, params=None, fmu=None):
 
 
 def _finite_differences(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, h):
-    """Both pieces of J from one-sided second-order differences of whole steps: along +e_j and
-    -e_j of each of the 12 directions the landing foot touches heel first or toe first (or flat);
-    each one-sided column goes to the piece of its first corner, and a column whose two sides land
-    the same way (the map is smooth along it) is the central difference, given to both pieces."""
+    """The pieces of J from differences of whole steps walked along +-h e_j and +-2 h e_j of each
+    of the 12 directions. A column whose four steps land the same way (the map is smooth along it)
+    is the fourth-order central difference (8 (f(h) - f(-h)) - (f(2h) - f(-2h))) / 12, given to that
+    piece; otherwise each side whose two steps land the same way is a one-sided second-order
+    difference (4 (f(h) - f(0)) - (f(2h) - f(0))) / 2, given to the piece of that side."""
     N, M = _tangent(gait, X0, Xd0, params, fmu)
     z0, zn0, t0, _, _ = _walk_one(gait, law, X0, Xd0, fmu=fmu, params=params, dt=dt, tolerance=tolerance)
 
@@ -672,15 +681,24 @@ def _finite_differences(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, h):
         return za - z0, zb - zn0, land, first
     cols, dzs = {}, {}
     firsts = []
+    central = {}
     for c in range(12):
+        side = {}
         for sgn in (1, -1):
             a1, b1, land1, f1 = run(c, sgn * h)
             a2, b2, land2, f2 = run(c, 2 * sgn * h)
             key1 = _piece_name(land1, f1)
             key = key1 if key1 == _piece_name(land2, f2) else "mixed"
             firsts.append((c, sgn, key))
-            cols.setdefault(key, {})[c] = sgn * (4 * b1 - b2) / 2
-            dzs.setdefault(key, {})[c] = sgn * (4 * a1 - a2) / 2
+            side[sgn] = (a1, b1, a2, b2, key)
+            if key not in cols or c not in cols[key]:
+                cols.setdefault(key, {})[c] = sgn * (4 * b1 - b2) / 2
+                dzs.setdefault(key, {})[c] = sgn * (4 * a1 - a2) / 2
+        (ap1, bp1, ap2, bp2, kp), (am1, bm1, am2, bm2, km) = side[1], side[-1]
+        if kp == km != "mixed":
+            cols[kp][c] = (8 * (bp1 - bm1) - (bp2 - bm2)) / 12
+            dzs[kp][c] = (8 * (ap1 - am1) - (ap2 - am2)) / 12
+            central[c] = kp
     pieces = {}
     for key in cols:
         if key == "mixed" or len(cols[key]) < 12:
@@ -688,9 +706,8 @@ def _finite_differences(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, h):
         dZ = np.column_stack([dzs[key][c] for c in range(12)])
         dZn = np.column_stack([cols[key][c] for c in range(12)])
         pieces[key] = dZn @ np.linalg.inv(dZ)
-    # the columns of each piece, one-sided, for a comparison column by column
     partial = {key: (dzs[key], cols[key]) for key in cols}
-    return pieces, t0, {"sides": firsts, "columns": partial, "walks": 48 + 1}
+    return pieces, t0, {"sides": firsts, "central": central, "columns": partial, "walks": 48 + 1}
 
 
 def _piece_name(landing, first):
@@ -715,7 +732,7 @@ def _impact_jac(core, X, Xd, contacts, h=1e-7):
     return D
 
 
-def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m):
+def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m, landing_h=1e-9):
     from .linear import linearize_trajectory
     allp = dict(gait.params, **(params or {}))
     trace = []
@@ -794,21 +811,23 @@ def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m):
             a, b_, c = lf[r], lf[r + 1], lf[r + 2]
             Yf = _rk4_cl(Yf, Lf.A[a], Lf.A[b_], Lf.A[c], Lf.B[a], Lf.B[b_], Lf.B[c], Kf, tau[r + 2] - tau[r])
         last = frows[-1]
-        f_minus = np.concatenate([Xds[last], Lf.Xdd[lf[last]]])
-        out = landing_saltation(gait, Xs[last], Xds[last], Gs[last], f_minus, np.eye(18), fmu=fmu, params=params)
-        pieces = {k: S @ Yf for k, S in out.items()}
-        details = {"Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "saltation": out,
+        chain = LandingChain(gait, params)
+        Jl, name, info = chain.jacobian(np.concatenate([Xs[last], Xds[last]]), Gs[last],
+                                        (("none", "none"), (0, 0), (0.0, 0.0)), np.eye(18), h=landing_h)
+        pieces = {name: Jl @ Yf + info["dz_dGamma"] @ Kf}
+        details = {"Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "landing": info,
+                   "landing_piece": name,
                    "liftoff": float(tau[r_lo]), "tau_impact": float(tau[-1]), "flight": True, "strike": strike}
-        if strike is not None:
-            details["landing_piece"] = "flat-" + ("toe" if strike == "heel" else "heel")
         return pieces, float(tau[-1]), details
     q = li[len(trace) - 1]
-    f_minus = np.concatenate([Xds[-1], L.Xdd[q]])
-    out = landing_saltation(gait, Xs[-1], Xds[-1], Gs[-1], f_minus, _chart_matrix(L.N[q], L.M[q]), fmu=fmu,
-                            params=params)
-    pieces = {c: S @ Phi for c, S in out.items()}
-    details = {"Phi": Phi, "Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "saltation": out,
-               "tau_impact": float(tau[-1]), "flight": False}
+    chain = LandingChain(gait, params)
+    anchors = (chain.core.contact_rows("left", "flat", Xs[-1])[2][0], 0.0)
+    Jl, name, info = chain.jacobian(np.concatenate([Xs[-1], Xds[-1]]), Gs[-1], (("flat", "none"), (0, 0), anchors),
+                                    _chart_matrix(L.N[q], L.M[q]), h=landing_h)
+    # the torque held over the landing is the last sample's: its deviation K dz_j (z_j at that sample)
+    pieces = {name: Jl @ Phi + info["dz_dGamma"] @ K @ Phis[-1]}
+    details = {"Phi": Phi, "Phi_samples": Phis, "trace": (js, tau, Xs, Xds, Gs, ph), "lin": L, "landing": info,
+               "landing_jacobian": Jl, "tau_impact": float(tau[-1]), "flight": False, "landing_piece": name}
     return pieces, float(tau[-1]), details
 
 
@@ -874,6 +893,160 @@ def landing_saltation(gait, Xm, Xdm, Gm, f_minus, T_in, *, fmu=None, params=None
         g = height_grad(c)
         out["flat-" + c] = P_out @ Df @ (np.eye(18) - np.outer(f_minus, g) / (g @ f_minus)) @ T_in
     return out
+
+
+# ---- the landing as the C core resolves it ------------------------------------------------------
+
+#: bit of each corner in the core's event trigger mask (left heel, left toe, right heel, right toe)
+_CORNER_BIT = {("left", "heel"): 0, ("left", "toe"): 1, ("right", "heel"): 2, ("right", "toe"): 3}
+
+
+class LandingChain:
+    """The landing of the swing (right) foot as the FMU takes it, as a smooth map of the state at a
+    fixed time just before it: the flow in the current mode to the first corner's touchdown (its
+    time located by Newton), the C core's own event resolution there (``b7_contact_resolve``: the
+    unilateral impact with Coulomb friction, the stick/slide and corner sets enumerated, the Zeno
+    rule, the mode selection that releases the rear foot, the projection), the flow in the mode it
+    left (e.g. on the sliding toe) to the second corner's touchdown, its resolution, and the section
+    state z (12) of the new stance foot, flat, at that instant.
+
+    The flows between the events last microseconds: RK4 of the core's forward dynamics in the
+    mode, with the slip state (``b7_forward_dynamics_ct``). Differentiated by central differences
+    (:meth:`jacobian`) this is the product of the events' saltation matrices and the short flows,
+    with the jump maps of the model the FMU runs (a sticking plastic impact of the landing corner,
+    as the saltation of the landing used to assume, is not what happens: the toe's sticking impulse
+    leaves the friction cone, |Px| / Pz = 1.4 > mu = 0.8, so the toe strikes sliding, and the rear
+    foot's toe is held in the impact by the Zeno rule before the rear foot is released)."""
+
+    def __init__(self, gait, params=None):
+        allp = dict(gait.params, **(params or {}))
+        self.core = core = _core.Core(gait.knee, {k: v for k, v in allp.items() if k in _core.PARAM_NAMES})
+        lib = core._lib
+        P = ctypes.POINTER
+        self._fd = fd = lib.b7_forward_dynamics_ct
+        fd.restype = ctypes.c_int
+        fd.argtypes = [P(_core._Model), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, P(_core._Contacts),
+                       P(_core._FD), ctypes.c_char_p, ctypes.c_size_t]
+        self._res = _core._FD()
+
+    # the mode: (kinds (2), slips (2), anchors (2))
+    def contacts(self, mode):
+        kinds, slips, anchors = mode
+        ct = self.core._contacts(kinds[0], kinds[1], anchors)
+        ct.slip[0], ct.slip[1] = int(slips[0]), int(slips[1])
+        return ct
+
+    def field(self, x, G, mode):
+        """(X', X'') in the mode."""
+        X, Xd = np.ascontiguousarray(x[:9]), np.ascontiguousarray(x[9:])
+        G = np.ascontiguousarray(G, dtype=float)
+        ct = self.contacts(mode)
+        self.core._call(self._fd, _core._ptr(X), _core._ptr(Xd), _core._ptr(G), ctypes.byref(ct),
+                        ctypes.byref(self._res))
+        return np.concatenate([Xd, np.frombuffer(self._res.Xdd, dtype=float)])
+
+    def flow(self, x, G, mode, tau, h_max=1e-6):
+        n = max(1, int(np.ceil(abs(tau) / h_max)))
+        h = tau / n
+        for _ in range(n):
+            k1 = self.field(x, G, mode)
+            k2 = self.field(x + 0.5 * h * k1, G, mode)
+            k3 = self.field(x + 0.5 * h * k2, G, mode)
+            k4 = self.field(x + h * k3, G, mode)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return x
+
+    def height(self, x, corner):
+        z, vz = self.core.corners(x[:9], x[9:])
+        i = _CORNER_BIT[("right", corner)]
+        return z[i], vz[i]
+
+    def locate(self, x, G, mode, corner, tau=None):
+        """The time (s, from x) at which ``corner`` of the right foot reaches the ground in the mode
+        (Newton on its height), and the state there."""
+        if tau is None:
+            z, vz = self.height(x, corner)
+            tau = -z / vz
+        for _ in range(30):
+            y = self.flow(x, G, mode, tau)
+            z, vz = self.height(y, corner)
+            if not vz < 0:
+                raise RuntimeError(f"LandingChain: the right {corner} does not come down (vz = {vz:g} m/s)")
+            step = -z / vz
+            tau += step
+            if abs(step) < 1e-15 or abs(z) < 1e-15:
+                return tau, self.flow(x, G, mode, tau)
+        raise RuntimeError(f"LandingChain: the touchdown of the right {corner} was not located (last height "
+                           f"{z:.3g} m, time {tau:.6g} s, step {step:.3g} s)")
+
+    def resolve(self, x, G, mode, corner):
+        """The core's event resolution at x with ``corner`` of the right foot touching down:
+        (state after, mode after, impulses (6))."""
+        X, Xd = x[:9].copy(), x[9:].copy()
+        G = np.ascontiguousarray(G, dtype=float)
+        ct = self.contacts(mode)
+        ev = _core._Event()
+        self.core._call(self.core._lib.b7_contact_resolve, ctypes.c_double(0.0), _core._ptr(X), _core._ptr(Xd),
+                        _core._ptr(G), ctypes.byref(ct), ctypes.c_int(1 << _CORNER_BIT[("right", corner)]),
+                        ctypes.byref(ev))
+        kinds = tuple(_core.CONTACT_NAMES[k] for k in ct.kind)
+        return (np.concatenate([X, Xd]), (kinds, (int(ct.slip[0]), int(ct.slip[1])), tuple(ct.anchor_x)),
+                np.array(ev.impulse))
+
+    def __call__(self, x, G, mode, first, taus=(None, None)):
+        """z (12) of the section from the state x (18) at a fixed time before the landing, in the
+        mode; ``first`` the corner that touches first. Also the sequence (modes after each event,
+        the event times from x)."""
+        other = "heel" if first == "toe" else "toe"
+        t1, y = self.locate(x, G, mode, first, taus[0])
+        y, mode1, _ = self.resolve(y, G, mode, first)
+        seq = [mode1[:2]]
+        t2 = None
+        if mode1[0][1] != "flat":
+            if mode1[0][1] != first:
+                raise RuntimeError(f"LandingChain: after the {first} touchdown the right foot is {mode1[0][1]!r}")
+            t2, y = self.locate(y, G, mode1, other, taus[1])
+            y, mode2, _ = self.resolve(y, G, mode1, other)
+            seq.append(mode2[:2])
+            if mode2[0][1] != "flat":
+                raise RuntimeError(f"LandingChain: after both touchdowns the right foot is {mode2[0][1]!r}")
+            mode1 = mode2
+        y = self.flow(y, G, mode1, SECTION_DELAY)       # the section as the walking loop takes it
+        return minimal_state(y[:9], y[9:], "right"), tuple(seq), (t1, t2), y
+
+    def first_corner(self, x):
+        """The corner of the right foot nearer to the ground in time (height / descent rate)."""
+        t = {}
+        for c in ("heel", "toe"):
+            z, vz = self.height(x, c)
+            t[c] = max(z, 0.0) / -vz if vz < 0 else np.inf
+        return min(t, key=t.get)
+
+    def jacobian(self, x, G, mode, T_in, h=1e-6):
+        """dz / dw (12 x m) of the section state per deviation dx = T_in dw at x (central differences
+        along T_in's columns, each scaled to a step of h), the piece's name ('heel' / 'toe': that
+        corner first, the other a moment later; 'flat-heel' / 'flat-toe': both in one event, timed by
+        that corner) and the nominal sequence."""
+        first = self.first_corner(x)
+        z0, seq, taus, y = self(x, G, mode, first)
+        J = np.zeros((12, T_in.shape[1]))
+        for c in range(T_in.shape[1]):
+            v = T_in[:, c]
+            s = h / np.abs(v).max()
+            zp, sp, _, _ = self(x + s * v, G, mode, first, taus)
+            zm, sm, _, _ = self(x - s * v, G, mode, first, taus)
+            if sp != seq or sm != seq:
+                raise RuntimeError(f"LandingChain: column {c}: the landing changes its sequence ({sp}, {sm} vs {seq}) "
+                                   "within the difference step: the orbit is at a boundary of two pieces")
+            J[:, c] = (zp - zm) / (2 * s)
+        # the torques held over the landing (the flows between the events depend on them)
+        JG = np.zeros((12, 6))
+        for c in range(6):
+            e = np.zeros(6)
+            e[c] = 1e-3
+            JG[:, c] = (self(x, G + e, mode, first, taus)[0] - self(x, G - e, mode, first, taus)[0]) / 2e-3
+        name = first if len(seq) == 2 else "flat-" + first
+        return J, name, {"sequence": seq, "event_times": taus, "z": z0, "state": y, "dz_dGamma": JG}
 
 
 def _rk4(Y, A0, A1, A2, B0, B1, B2, h):
