@@ -1,8 +1,10 @@
 """Walking the optimised gaits on the FMU in closed loop, with the FMU's own contact events
 (contact_auto): touchdowns, lift-offs and impacts are decided by the FMU, not scheduled (issue 9).
 
-Full run: for CK and RK at 0.3 and 0.5 m/s, 20 steps of biped7.gait.walk (feedforward torques of the
-minimum-torque gait plus computed-torque feedback, phase from the touchdown events), and the robustness
+Full run: for CK and RK at 0.3 and 0.5 m/s, 20 steps of biped7.gait.walk with the periodic LQR along
+the gait's orbit (biped7.orbit.lqr: feedforward torques of the minimum-torque gait plus time-varying
+gains from the periodic Riccati recursion through the impact, the phase restarted at every
+touchdown; it beats the computed-torque feedback on every line of README's orbit table), and the robustness
 runs (trunk push dq6 += 0.3 rad/s mid-step; trunk mass +-10 % in the FMU against the controller's
 model). The gaits come from out/gaits.pkl of gait_ck_vs_rk.py or from the .npz gaits of an earlier run
 in the output folder, else they are optimised (1-3 minutes each, said before it starts).
@@ -30,7 +32,7 @@ import numpy as np  # noqa: E402
 
 import biped7  # noqa: E402
 from biped7 import gait as G  # noqa: E402
-from biped7 import plotting  # noqa: E402
+from biped7 import orbit, plotting  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE.parent / "out"
@@ -185,7 +187,10 @@ def main(argv=None):
     files = []
     for (knee, v), g in gaits.items():
         name = f"{knee}_{v:.1f}"
-        r, why, el = try_walk(g, steps)
+        t0 = time.perf_counter()
+        ctrl = orbit.lqr(g)
+        print(f"{label(knee, v)}: {ctrl} [{time.perf_counter() - t0:.1f} s]", flush=True)
+        r, why, el = try_walk(g, steps, controller=ctrl)
         s = summary(r, why, g, steps)
         cases[label(knee, v)], results[name] = s, r
         rows.append(f"| {label(knee, v)}, nominal | {s['outcome']} | {s['err_last']:.1e} | {s['err_max']:.1e} | |")
@@ -199,7 +204,7 @@ def main(argv=None):
                 ("trunk push dq6 += 0.3 rad/s at mid-step 6", "push", {"push": (tp, {"dq6": 0.3})}, tp),
                 ("trunk mass +10 % in the FMU", "trunk +10 %", {"params": {"m3": 1.1 * g.params["m3"]}}, 0.0),
                 ("trunk mass -10 % in the FMU", "trunk -10 %", {"params": {"m3": 0.9 * g.params["m3"]}}, 0.0)):
-            r2, why2, el = try_walk(g, steps, **kw)
+            r2, why2, el = try_walk(g, steps, controller=ctrl, **kw)
             s2 = summary(r2, why2, g, steps)
             if "push" in what and len(s2["se"]):
                 rec = f"{recovery_steps(s2['se'], t_ev, base)} steps to max(2x nominal, 1e-4 rad)"

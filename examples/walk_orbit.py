@@ -10,7 +10,7 @@ Writes walk_orbit_table.md and walk_orbit.png (multipliers in the unit circle, p
 --out (default out/).
 
 Run: .venv/bin/python examples/walk_orbit.py [--quick] [--out DIR]
-     --quick: one gait (CK, 0.4 m/s), the LQR only with short walks (a few seconds after the gait)
+     --quick: the shipped CK gait at 0.4 m/s (examples/data/), the LQR only with short walks (seconds)
 """
 import argparse
 import time
@@ -23,10 +23,16 @@ from biped7 import orbit
 from biped7.errors import SimulationError
 
 
+SHIPPED = Path(__file__).resolve().parent / "data"
+
+
 def make_gait(knee, v, out):
+    """The shipped gait (examples/data/) if there is one for this knee and speed, else one saved in
+    ``out`` by an earlier run, else a CI-size optimisation (saved there)."""
+    for path in (SHIPPED / f"gait_{knee}_{v}.npz", out / f"gait_{knee}_{v}.npz"):
+        if path.exists():
+            return G.load(path)
     path = out / f"gait_{knee}_{v}.npz"
-    if path.exists():
-        return G.load(path)
     try:
         g = G.optimize(knee, v, degree=4, starts=[0.3], n_grid=21)
     except TypeError:                 # an optimiser without these options
