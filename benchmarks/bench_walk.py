@@ -2,9 +2,10 @@
 """Closed-loop walking on the FMU (issue 17): 1000 steps (about 12 min of walking) with the periodic
 LQR of biped7.orbit, both knees, against peers measured in the same run.
 
-For each knee (gait CK / RK at --speed, optimised at the CI size unless --gait-dir holds them):
+For each knee (gait CK / RK at --speed: the shipped 0.4 m/s gaits of examples/data/, else optimised at the
+CI size unless --gait-dir holds them):
 
-- the walk: ``biped7.orbit.Walker`` with the LQR's gain schedule (5 ms samples, the control grid
+- the walk: ``biped7.orbit.Walker`` with the LQR's gain schedule (2 ms samples, the control grid
   restarted at every touchdown), 1000 steps; wall and CPU time, the real-time factor (walked time
   / wall time; goal >= 20x), the resident memory after 100 and after 1000 steps (flat: no growth
   with the walk's length, the event log cleared at each section);
@@ -37,10 +38,16 @@ def rss_mb():
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2 ** 20
 
 
+SHIPPED = Path(__file__).resolve().parents[1] / "examples" / "data"
+
+
 def get_gait(knee, speed, gait_dir):
+    """The gait shipped with the examples (examples/data/gait_<knee>_<speed>.npz) if there is one,
+    else one saved in gait_dir, else a CI-size optimisation (saved there)."""
+    for path in (SHIPPED / f"gait_{knee}_{speed}.npz", Path(gait_dir) / f"{knee}_{speed}.npz"):
+        if path.exists():
+            return G.load(path)
     path = Path(gait_dir) / f"{knee}_{speed}.npz"
-    if path.exists():
-        return G.load(path)
     g = G.optimize(knee, speed, degree=4, starts=[0.3], n_grid=21)
     path.parent.mkdir(parents=True, exist_ok=True)
     g.save(path)
