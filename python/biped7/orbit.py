@@ -579,9 +579,9 @@ def step_map(gait, controller=None, *, fmu=None, params=None, dt=None, method="v
     dt : float, optional
         Sample period (s); default the controller's ``dt``, else 1 ms.
     method : 'variational' or 'fd'
-    corner : 'heel' or 'toe'
-        The piece of the map J belongs to: the landing foot's first corner to touch (both are in
-        ``pieces``).
+    piece : one of ``PIECES`` or None
+        The piece of the map J belongs to (default: the one of the orbit's own landing sequence;
+        every piece the route found is in ``pieces``).
     h : float
         Perturbation of the finite differences (rad, rad/s).
     rk4_steps : int
@@ -859,7 +859,11 @@ def landing_saltation(gait, Xm, Xdm, Gm, f_minus, T_in, *, fmu=None, params=None
     fixed-time saltation S1 = D1 + (f1 - D1 f-) g1^T / (g1^T f-), g1 its height), then at once the
     second corner's event and the section there: S2 = D2 (I - f1 g2^T / (g2^T f1)) (D2 the impact
     onto the flat foot). f- and f1 are the vector fields (X', X'') before and after the first impact,
-    from the FMU; the impact maps' derivatives by central differences of the C core's impact."""
+    from the FMU; the impact maps' derivatives by central differences of the C core's impact.
+
+    These are sticking impacts with the rear foot free: the design model of :func:`lqr` (the design
+    lands flat, on the boundary of the pieces). What the FMU does at a landing, with friction, is
+    :class:`LandingChain` (the variational route of :func:`step_map`)."""
     from .linear import linearize_trajectory
     allp = dict(gait.params, **(params or {}))
     core = _core.Core(gait.knee, {k: v for k, v in allp.items() if k in _core.PARAM_NAMES})
