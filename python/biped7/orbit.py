@@ -173,12 +173,11 @@ class Walker:
         sel = ev[(ev["foot"] == foot) & (ev["what"] == what) & (ev["time"] >= ta) & (ev["time"] < tb)]
         return float(sel["time"][0]) if len(sel) else None
 
-    def _touchdown_time(self, mark, foot, t0=-np.inf, whats=("touchdown",)):
-        """The first touchdown of ``foot`` (an event in ``whats``) logged since ``mark`` (after t0), or
-        None."""
+    def _touchdown_time(self, mark, foot, t0=-np.inf):
+        """The first touchdown of ``foot`` logged since ``mark`` (after t0), or None."""
         from .simulation import events_from_log
         ev = events_from_log(self.inst.log[mark:])
-        sel = ev[(ev["foot"] == foot) & np.isin(ev["what"], whats) & (ev["time"] >= t0)]
+        sel = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown") & (ev["time"] >= t0)]
         return float(sel["time"][0]) if len(sel) else None
 
     def walk(self, law, *, stance="left", steps=None, stop_time=None, record=None, trace=None,
@@ -334,9 +333,7 @@ class Walker:
             mark = len(inst.log)
             inst.do_step(self.t, self.dt)
             foot = "right" if swing == 1 else "left"
-            # the second corner comes down as a touchdown (the first one left the ground again after
-            # its impact) or as a roll-over (it stayed down, e.g. sliding: toe -> flat)
-            t_flat = self._touchdown_time(mark, foot, self.t, ("touchdown", "roll-over"))
+            t_flat = self._flat_time(mark, foot, self.t)
             if t_flat is None or self.state()[2][swing] != 1:
                 self.t += self.dt   # not flat yet: keep this step
                 continue
@@ -346,10 +343,18 @@ class Walker:
             self.t = t_flat + SECTION_DELAY
             return
 
+    def _flat_time(self, mark, foot, t0):
+        """The first event of ``foot`` logged since ``mark`` (after t0) that leaves it flat: the second
+        corner's touchdown, or the roll-over onto the sole of a foot that landed on one corner; or None."""
+        from .simulation import events_from_log
+        ev = events_from_log(self.inst.log[mark:])
+        sel = ev[(ev["foot"] == foot) & (ev["mode_after"] == "flat") & (ev["time"] >= t0)]
+        return float(sel["time"][0]) if len(sel) else None
+
     def _landing_corners(self, mark, foot):
         from .simulation import events_from_log
         ev = events_from_log(self.inst.log[mark:])
-        ev = ev[(ev["foot"] == foot) & np.isin(ev["what"], ("touchdown", "roll-over"))]
+        ev = ev[(ev["foot"] == foot) & (ev["what"] == "touchdown")]
         if len(ev) >= 2 and ev["time"][0] == ev["time"][1]:
             return ("flat",)
         return tuple(str(c) for c in ev["corner"])
