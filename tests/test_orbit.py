@@ -51,17 +51,15 @@ def test_step_map_routes_agree(maps):
     sampled-data variational equation, then the landing differentiated through the C core's event
     resolution: friction, the Zeno rule, the rear foot's release, the second corner rolling the foot
     flat) and fourth-order central differences of 48 single steps walked on the FMU agree: J
-    entry-wise to 1e-4 of its largest entry (measured 7.8e-5 at h = 2e-6: the finite differences'
+    entry-wise to 1e-4 of its largest entry (measured 1e-5 at h = 2e-6; the finite differences'
     own spread between h = 1e-6 and 2e-6 is 9.6e-5; 2 h = 6e-6 starts the swing toe below the
-    ground), the dominant multiplier to 1e-4 relative (measured 5.7e-6), the next two to 1e-3
-    (measured 1.3e-4: 1e-6 absolute)."""
+    ground), the three dominant multipliers to 1e-4 relative (measured 3e-8, 2e-5, 1.5e-5)."""
     v, f = maps
     assert v.J.shape == (12, 12) == f.J.shape
     assert v.piece == f.piece
     assert np.abs(v.J - f.J).max() < 1e-4 * np.abs(f.J).max()
     lv, lf = np.abs(v.multipliers[:3]), np.abs(f.multipliers[:3])
-    assert abs(lv[0] - lf[0]) < 1e-4 * lf[0]
-    assert np.all(np.abs(lv - lf) < 1e-3 * lf)
+    assert np.all(np.abs(lv - lf) < 1e-4 * lf)
     # the closed loop is stable
     assert lf[0] < 0.5
 

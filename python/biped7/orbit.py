@@ -737,7 +737,7 @@ def _impact_jac(core, X, Xd, contacts, h=1e-7):
     return D
 
 
-def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m, landing_h=1e-9):
+def _variational(gait, law, X0, Xd0, *, fmu, params, dt, tolerance, m, landing_h=1e-7):
     from .linear import linearize_trajectory
     allp = dict(gait.params, **(params or {}))
     trace = []
@@ -1031,22 +1031,30 @@ class LandingChain:
             t[c] = max(z, 0.0) / -vz if vz < 0 else np.inf
         return min(t, key=t.get)
 
-    def jacobian(self, x, G, mode, T_in, h=1e-6):
+    def jacobian(self, x, G, mode, T_in, h=1e-7, h_min=1e-10):
         """dz / dw (12 x m) of the section state per deviation dx = T_in dw at x (central differences
-        along T_in's columns, each scaled to a step of h), the piece's name ('heel' / 'toe': that
-        corner first, the other a moment later; 'flat-heel' / 'flat-toe': both in one event, timed by
-        that corner) and the nominal sequence."""
+        along T_in's columns, each scaled to a step of h; h divided by 10, down to h_min, while a
+        step changes the landing's sequence: the orbit near a boundary of two pieces), the piece's
+        name ('heel' / 'toe': that corner first, the other a moment later; 'flat-heel' / 'flat-toe':
+        both in one event, timed by that corner) and the nominal sequence. (h = 1e-7: at 1e-9 the
+        round-off of the event location and projections shows, 1e-4 of J's largest entry on RK.)"""
         first = self.first_corner(x)
         z0, seq, taus, y = self(x, G, mode, first)
         J = np.zeros((12, T_in.shape[1]))
         for c in range(T_in.shape[1]):
             v = T_in[:, c]
-            s = h / np.abs(v).max()
-            zp, sp, _, _ = self(x + s * v, G, mode, first, taus)
-            zm, sm, _, _ = self(x - s * v, G, mode, first, taus)
-            if sp != seq or sm != seq:
-                raise RuntimeError(f"LandingChain: column {c}: the landing changes its sequence ({sp}, {sm} vs {seq}) "
-                                   "within the difference step: the orbit is at a boundary of two pieces")
+            hc = h
+            while True:
+                s = hc / np.abs(v).max()
+                zp, sp, _, _ = self(x + s * v, G, mode, first, taus)
+                zm, sm, _, _ = self(x - s * v, G, mode, first, taus)
+                if sp == seq and sm == seq:
+                    break
+                if hc / 10 < h_min:
+                    raise RuntimeError(f"LandingChain: column {c}: the landing changes its sequence ({sp}, {sm} vs "
+                                       f"{seq}) within a difference step of {hc:g}: the orbit is on a boundary of two "
+                                       "pieces")
+                hc /= 10
             J[:, c] = (zp - zm) / (2 * s)
         # the torques held over the landing (the flows between the events depend on them)
         JG = np.zeros((12, 6))
