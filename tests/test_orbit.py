@@ -36,7 +36,7 @@ def test_default_lqr_walks_with_the_trunk_mass_20_percent_off(ci_gait):
 @pytest.fixture(scope="module")
 def maps(ci_gait, ctrl):
     return (orbit.step_map(ci_gait, ctrl, method="variational"),
-            orbit.step_map(ci_gait, ctrl, method="fd", h=1e-6))
+            orbit.step_map(ci_gait, ctrl, method="fd", h=2e-6))
 
 
 def test_lqr_designed_multipliers_inside_half(ctrl):
@@ -46,22 +46,46 @@ def test_lqr_designed_multipliers_inside_half(ctrl):
     assert ctrl.K.shape[1:] == (6, 12) and ctrl.dt == 2e-3
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_step_map_routes_agree(maps):
     """The variational route (exact linearisation along the FMU's own closed-loop orbit, RK4 of the
-    sampled-data variational equation, saltation of the toe strike with the rear foot's release and
-    of the flat landing) and one-sided second-order differences of 48 single steps walked on the
-    FMU agree: J entry-wise to 1e-4 of its largest entry, the dominant multiplier to 3e-4 relative
-    (the finite differences' own spread between h = 3e-7 and 1e-6 is 2e-4)."""
+    sampled-data variational equation, then the landing differentiated through the C core's event
+    resolution: friction, the Zeno rule, the rear foot's release, the second corner rolling the foot
+    flat) and fourth-order central differences of 48 single steps walked on the FMU agree: J
+    entry-wise to 1e-4 of its largest entry (measured 1e-5 at h = 2e-6; the finite differences'
+    own spread between h = 1e-6 and 2e-6 is 9.6e-5; 2 h = 6e-6 starts the swing toe below the
+    ground), the three dominant multipliers to 1e-4 relative (measured 3e-8, 2e-5, 1.5e-5)."""
     v, f = maps
     assert v.J.shape == (12, 12) == f.J.shape
+    assert v.piece == f.piece
     assert np.abs(v.J - f.J).max() < 1e-4 * np.abs(f.J).max()
     lv, lf = np.abs(v.multipliers[:3]), np.abs(f.multipliers[:3])
-    assert abs(lv[0] - lf[0]) < 3e-4 * lf[0]
-    assert np.all(np.abs(lv - lf) < 1e-3 * lf)
-    # the closed loop is stable, and the FMU agrees with the design model's own multipliers
-    # roughly (the design model linearises along the design, the FMU's orbit is the sampled one)
+    assert np.all(np.abs(lv - lf) < 1e-4 * lf)
+    # the closed loop is stable
     assert lf[0] < 0.5
+
+
+def test_landing_model_follows_the_fmu(ci_gait, ctrl, maps):
+    """The landing as the variational route models it is the one the FMU walks: the same first corner,
+    then (if the foot is not flat at once) the other corner a moment later, the foot sticking flat;
+    the first corner sticks or slides as Coulomb's law says (the sticking impulse inside or outside
+    the cone |Px| <= mu Pz); the section state of that chain from the pre-impact state matches the
+    FMU's own to 1e-9."""
+    v, _ = maps
+    info = v.details["landing"]
+    seq = info["sequence"]
+    X0, Xd0, _ = orbit.fixed_point(ci_gait, ctrl.law, dt=ctrl.dt)
+    z0, zn, _, landing, _ = orbit._walk_one(ci_gait, ctrl.law, X0, Xd0, fmu=None, params=None, dt=ctrl.dt,
+                                            tolerance=1e-12)
+    first = seq[0][0][1]
+    assert seq[-1][0][1] == "flat" and seq[-1][1][1] == 0
+    if first != "flat":
+        assert landing[0] == first and len(seq) == 2 and 0 < info["event_times"][1] < 1e-5
+    assert np.abs(info["z"] - zn).max() < 1e-9 * np.abs(zn).max()
+    core = orbit.LandingChain(ci_gait).core
+    Xm, Xdm = v.details["trace"][2][-1], v.details["trace"][3][-1]
+    imp = core.impact(Xm, Xdm, "none", first)[1]
+    sliding = seq[0][1][1] != 0
+    assert sliding == (abs(imp[3]) > ci_gait.params["mu"] * imp[4])
 
 
 def test_variational_flow_matches_the_fmu_inside_the_step(ci_gait, ctrl, maps):
@@ -89,7 +113,6 @@ def test_variational_flow_matches_the_fmu_inside_the_step(ci_gait, ctrl, maps):
     assert np.abs(P100 - J100).max() < 1e-6 * np.abs(J100).max()
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_measured_step_error_ratio_approaches_the_largest_multiplier(ci_gait, ctrl, maps):
     v, _ = maps
     X0, Xd0, _ = orbit.fixed_point(ci_gait, ctrl.law, dt=ctrl.dt)
@@ -114,7 +137,6 @@ def test_open_loop_orbit_is_unstable(ci_gait):
         orbit.step_map(ci_gait, None, method="fd")
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17 open: since Coulomb friction (issue 15) merged, the two routes of step_map disagree (J off by 4.6 of its largest entry 5.2, Bezier and transcription gaits alike); likely cause: the FMU now resolves the landing with frictional impacts that the variational route does not model; the walks compared with the map move with it")
 def test_walk_with_the_lqr_returns_to_the_orbit(ci_gait, ctrl):
     r = G.walk(ci_gait, 6, controller=ctrl, progress=False, start={"dq6": ci_gait.start["dq6"] + 1e-3})
     se = G.step_errors(r, ci_gait)
