@@ -50,6 +50,38 @@ def test_gait_point_is_the_core_inverse_dynamics_and_its_jacobian_the_derivative
         assert np.max(np.abs(J - num) / (1 + np.abs(num))) < 1e-6
 
 
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_gait_hessian_is_the_derivative_of_the_weighted_jacobian(knee):
+    """b7_gait_hessian (exact second differences in p', differences of the exact Jacobian in p,
+    zero p'' blocks) against central differences of nu^T J, J from b7_gait_point, for random weights;
+    the batch call equals the point calls."""
+    core = Core(knee)
+    rng = np.random.default_rng(7)
+    P, dP, ddP = (np.array([_state(rng)[i] for _ in range(3)]) for i in range(3))
+    nu = rng.standard_normal((3, core.GAIT_NV))
+    nu[:, 40:] = 0.0           # corner velocities: excluded (their rows need corner_rates)
+    H = core.gait_hessian(P, dP, ddP, nu)
+    V, J = core.gait_points(P, dP, ddP, corner_rates=False)
+    for i in range(3):
+        v1, J1 = core.gait_point(P[i], dP[i], ddP[i], corner_rates=False)
+        assert np.array_equal(v1, V[i]) and np.array_equal(J1, J[i])
+        u = np.concatenate([P[i], dP[i], ddP[i]])
+        num = np.empty((18, 18))
+        h = 1e-6
+        for k in range(18):
+            a, b = u.copy(), u.copy()
+            a[k] += h
+            b[k] -= h
+            ga = nu[i] @ core.gait_point(a[:6], a[6:12], a[12:], corner_rates=False)[1]
+            gb = nu[i] @ core.gait_point(b[:6], b[6:12], b[12:], corner_rates=False)[1]
+            num[:, k] = (ga - gb) / (2 * h)
+        assert np.allclose(H[i], H[i].T)
+        assert np.max(np.abs(H[i] - num)) < 1e-5 * np.max(np.abs(num)), np.max(np.abs(H[i] - num))
+        assert np.max(np.abs(num[12:, 6:])) < 1e-6 * np.max(np.abs(num))     # the claimed zero blocks
+    with pytest.raises(ValueError, match="nu"):
+        core.gait_hessian(P, dP, ddP, nu[:2])
+
+
 def test_gait_point_refuses_nan():
     with pytest.raises(ValueError, match="q3"):
         Core("RK").gait_point([0, 0, np.nan, 0, 0, 0], np.zeros(6), np.zeros(6))

@@ -475,6 +475,19 @@ b7_status b7_outputs_dir(const b7_model *m, const double X[B7_NX], const double 
 #define B7_GAIT_NV 44
 b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
                         int corner_rates, double out[B7_GAIT_NV], double *jac, char *reason, size_t reason_len);
+/* b7_gait_point at n points in one call (P, dP, ddP n x 6; out n x B7_GAIT_NV; jac n x B7_GAIT_NV x 18
+ * or NULL); corner_rates 0 none, 1 all, 2 the last point only. */
+b7_status b7_gait_points(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
+                         int corner_rates, double *out, double *jac, char *reason, size_t reason_len);
+/* The Hessian (n x 18 x 18) in (p, p', p'') of nu_i . values_i at each point (nu n x B7_GAIT_NV),
+ * corner velocities excluded: the (p, .) columns forward differences (step h) of the exact Jacobian,
+ * the (p', p') block exact second differences (V is quadratic in p'), the p'' blocks from linearity. */
+b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
+                          const double *nu, double h, double *H, char *reason, size_t reason_len);
+/* D and the contact rows (right flat, heel, toe; left heel, toe) at X with their exact derivatives
+ * along q1..q6: D (81), dD (6 x 81), A (5 x 27, zero-padded rows), dA (5 x 6 x 27). */
+void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D, double *dD, double *A,
+                             double *dA);
 /* ==== end of the gait optimiser's block ====================================================== */
 
 #ifdef __cplusplus

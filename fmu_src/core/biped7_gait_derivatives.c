@@ -175,8 +175,19 @@ b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6]
         }
         matvec9(D, dXdd, drhs);
         if (kind < 2) {
-            st = b7_dynamics_terms_dir(m, X, Xd, dX, dXd, 6, dD, dH, dQ, reason, reason_len);
+            /* Along a line that moves X alone or X' alone every term is of degree <= 2 (the header of
+             * biped7_derivatives.c), where 2 stencil points are exact: a direction of p moves both, so
+             * its derivative is the sum of the two lines' (the directional derivative is linear). */
+            static const double zero[B7_NX] = {0};
+            st = b7_dynamics_terms_dir(m, X, Xd, dX, kind == 0 ? zero : dXd, 2, dD, dH, dQ, reason, reason_len);
             if (st != B7_OK) return st;
+            if (kind == 0) {
+                double dD2[81], dH2[9], dQ2[9];
+                st = b7_dynamics_terms_dir(m, X, Xd, zero, dXd, 2, dD2, dH2, dQ2, reason, reason_len);
+                if (st != B7_OK) return st;
+                for (i = 0; i < 81; i++) dD[i] += dD2[i];
+                for (i = 0; i < 9; i++) { dH[i] += dH2[i]; dQ[i] += dQ2[i]; }
+            }
             matvec9(dD, Xdd, t9);
             for (i = 0; i < 9; i++) drhs[i] += t9[i] + dH[i] + dQ[i];
             /* - dA^T F */
@@ -207,4 +218,137 @@ b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6]
         }
     }
     return B7_OK;
+}
+
+/*
+ * b7_gait_points: b7_gait_point at n points (P, dP, ddP: n x 6 row-major; out n x B7_GAIT_NV; jac
+ * n x B7_GAIT_NV x 18 or NULL), in one call: the optimiser evaluates ~50 points per iterate, and one
+ * foreign call per point cost as much as the arithmetic. corner_rates: 0 none, 1 every point, 2 the
+ * last point only (the touchdown rows need the swing corners' velocity derivatives there alone).
+ * On an error the point's index is in the reason.
+ */
+b7_status b7_gait_points(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
+                         int corner_rates, double *out, double *jac, char *reason, size_t reason_len)
+{
+    int i;
+    for (i = 0; i < n; i++) {
+        const int cr = corner_rates == 1 || (corner_rates == 2 && i == n - 1);
+        b7_status st = b7_gait_point(m, P + 6 * i, dP + 6 * i, ddP + 6 * i, cr, out + (size_t)NV * i,
+                                     jac ? jac + (size_t)NV * NI * i : NULL, reason, reason_len);
+        if (st != B7_OK) return st;
+    }
+    return B7_OK;
+}
+
+/*
+ * b7_gait_hessian: at each of n points the Hessian (18 x 18, symmetric, row-major) of the point's
+ * Lagrangian l(u) = nu . V(u) in u = (p, p', p''), nu (n x B7_GAIT_NV) the weights of its values (the
+ * optimiser's constraint multipliers times the rows' coefficients, plus the cost's gradient), with the
+ * corner velocities excluded (as corner_rates 0). The structure of V does most of the work:
+ *   - V is linear in p'' with a slope that depends on p alone: the (p'', p'') and (p'', p') blocks are
+ *     zero;
+ *   - V is exactly quadratic in p' at fixed (p, p'') (X' is linear in p', the drift A_cL' X' and H are
+ *     quadratic in X', Gamma and F linear in D X'' + H): the (p', p') block is the second difference
+ *     of l with unit steps, exact to round-off (27 evaluations of the values, no Jacobian);
+ *   - the columns of p are forward differences (step h) of nu^T J, J the exact Jacobian of
+ *     b7_gait_point: they give the (p, p), (p', p) and (p'', p) blocks; (p, p) is symmetrised.
+ */
+static double dot_nv(const double *w, const double *v)
+{
+    double s = 0;
+    int k;
+    for (k = 0; k < 36; k++) s += w[k] * v[k];        /* X, X', X'', Gamma, F */
+    for (k = 36; k < 40; k++) s += w[k] * v[k];       /* corner positions (velocities excluded) */
+    return s;
+}
+
+b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
+                          const double *nu, double h, double *H, char *reason, size_t reason_len)
+{
+    double v[NV], J[NV * NI], g0[NI], col[6][NI], Hvv[6][6], lp[6], lm[6];
+    int i, k, a, b;
+    for (i = 0; i < n; i++) {
+        const double *w = nu + (size_t)NV * i, *pi = P + 6 * i, *dpi = dP + 6 * i, *ddpi = ddP + 6 * i;
+        double *Hi = H + (size_t)NI * NI * i;
+        double p[6], dp[6], l0;
+        b7_status st = b7_gait_point(m, pi, dpi, ddpi, 0, v, J, reason, reason_len);
+        if (st != B7_OK) return st;
+        l0 = dot_nv(w, v);
+        for (a = 0; a < NI; a++) {
+            double s = 0;
+            for (k = 0; k < 40; k++) s += w[k] * J[NI * k + a];
+            g0[a] = s;
+        }
+        for (k = 0; k < 6; k++) {
+            memcpy(p, pi, sizeof p);
+            p[k] += h;
+            st = b7_gait_point(m, p, dpi, ddpi, 0, v, J, reason, reason_len);
+            if (st != B7_OK) return st;
+            for (a = 0; a < NI; a++) {
+                double s = 0;
+                int r;
+                for (r = 0; r < 40; r++) s += w[r] * J[NI * r + a];
+                col[k][a] = (s - g0[a]) / h;
+            }
+        }
+        /* (p', p'): l is a quadratic in p' -> second differences with unit steps are exact */
+        for (a = 0; a < 6; a++) {
+            memcpy(dp, dpi, sizeof dp);
+            dp[a] += 1;
+            st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
+            if (st != B7_OK) return st;
+            lp[a] = dot_nv(w, v);
+            dp[a] -= 2;
+            st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
+            if (st != B7_OK) return st;
+            lm[a] = dot_nv(w, v);
+            Hvv[a][a] = lp[a] - 2 * l0 + lm[a];
+        }
+        for (a = 0; a < 6; a++)
+            for (b = a + 1; b < 6; b++) {
+                memcpy(dp, dpi, sizeof dp);
+                dp[a] += 1;
+                dp[b] += 1;
+                st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
+                if (st != B7_OK) return st;
+                Hvv[a][b] = Hvv[b][a] = dot_nv(w, v) - lp[a] - lp[b] + l0;
+            }
+        memset(Hi, 0, (size_t)NI * NI * sizeof Hi[0]);
+        for (a = 0; a < 6; a++) {
+            for (b = 0; b < 6; b++) {
+                Hi[NI * a + b] = 0.5 * (col[b][a] + col[a][b]);          /* (p, p) */
+                Hi[NI * (6 + a) + 6 + b] = Hvv[a][b];                    /* (p', p') */
+            }
+            for (b = 6; b < NI; b++) Hi[NI * b + a] = Hi[NI * a + b] = col[a][b];   /* (p' | p'', p) */
+        }
+    }
+    return B7_OK;
+}
+
+/*
+ * b7_gait_touchdown_terms: what the touchdown rows (impact, lift-off, landing order) need at the
+ * pre-impact configuration X, in one call: D(X) (81) and its exact derivatives along q1..q6 (6 x 81;
+ * a line that moves X alone: 2 stencil points are exact), and the rows A (3 x 9, zero-padded) of the
+ * contacts (right flat, right heel, right toe, left heel, left toe) with their derivatives along
+ * q1..q6 (5 x 6 x 27).
+ */
+void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D, double *dD, double *A,
+                             double *dA)
+{
+    static const double zero[B7_NX] = {0};
+    static const int foot[5] = {B7_RIGHT, B7_RIGHT, B7_RIGHT, B7_LEFT, B7_LEFT};
+    static const b7_contact kind[5] = {B7_FLAT, B7_HEEL, B7_TOE, B7_HEEL, B7_TOE};
+    double H[9], Q[9], ad[3], c[3];
+    int j, k;
+    b7_dynamics_terms(m, X, zero, D, H, Q);
+    memset(A, 0, 5 * 27 * sizeof A[0]);
+    memset(dA, 0, 5 * 6 * 27 * sizeof dA[0]);
+    for (k = 0; k < 5; k++) b7_contact_rows(m, foot[k], kind[k], X, zero, A + 27 * k, ad, c);
+    for (j = 0; j < 6; j++) {
+        double e[B7_NX] = {0};
+        e[j + 1] = 1;
+        b7_dynamics_terms_dir(m, X, zero, e, zero, 2, dD + 81 * j, NULL, NULL, NULL, 0);
+        for (k = 0; k < 5; k++)
+            b7_contact_rows_dir(m, foot[k], kind[k], X, zero, e, NULL, dA + 27 * (6 * k + j), NULL, NULL);
+    }
 }

@@ -181,6 +181,9 @@ def _load():
                                      P(_Outputs), dp, R, sz]),
         # the gait optimiser's point function and its Jacobian (biped7_gait_derivatives.c)
         "b7_gait_point": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, dp, dp, R, sz]),
+        "b7_gait_points": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, C.c_int, dp, dp, R, sz]),
+        "b7_gait_touchdown_terms": (None, [P(_Model), dp, dp, dp, dp, dp]),
+        "b7_gait_hessian": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, dp, C.c_double, dp, R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -494,28 +497,49 @@ class Core:
         return v[0], (J[0] if J is not None else None)
 
     def gait_points(self, P, dP, ddP, jacobian=True, corner_rates=True):
-        """:meth:`gait_point` at n points at once: P, dP, ddP (n, 6) -> values (n, 44), Jacobians
-        (n, 44, 18) or None."""
+        """:meth:`gait_point` at n points at once (one call into the core): P, dP, ddP (n, 6) -> values
+        (n, 44), Jacobians (n, 44, 18) or None. corner_rates: True (every point), False, or 'last'
+        (the last point only)."""
+        P, dP, ddP = self._gait_inputs(P, dP, ddP)
+        n = P.shape[0]
+        V = np.zeros((n, self.GAIT_NV))
+        J = np.zeros((n, self.GAIT_NV, 18)) if jacobian else None
+        cr = 2 if corner_rates == "last" else (1 if corner_rates else 0)
+        st = self._lib.b7_gait_points(self._mref, n, P.ctypes.data, dP.ctypes.data, ddP.ctypes.data, cr,
+                                      V.ctypes.data, J.ctypes.data if jacobian else None, self._reason, _REASON)
+        self._gait_status(st)
+        return V, J
+
+    def gait_hessian(self, P, dP, ddP, nu, h=1e-7):
+        """At each of n points the Hessian (n, 18, 18) in (p, p', p'') of nu_i . values_i (nu (n, 44)):
+        forward differences (step h) of the exact Jacobian of :meth:`gait_point` (corner velocities
+        excluded), the blocks that vanish (V is linear in p'', its slope a function of p) set to 0."""
+        P, dP, ddP = self._gait_inputs(P, dP, ddP)
+        n = P.shape[0]
+        nu = np.ascontiguousarray(np.asarray(nu, dtype=float))
+        if nu.shape != (n, self.GAIT_NV):
+            raise ValueError(f"nu must have shape ({n}, {self.GAIT_NV}), got {nu.shape}")
+        H = np.empty((n, 18, 18))
+        st = self._lib.b7_gait_hessian(self._mref, n, P.ctypes.data, dP.ctypes.data, ddP.ctypes.data,
+                                       nu.ctypes.data, float(h), H.ctypes.data, self._reason, _REASON)
+        self._gait_status(st)
+        return H
+
+    @staticmethod
+    def _gait_inputs(P, dP, ddP):
         P, dP, ddP = (np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 6)) for a in (P, dP, ddP))
         n = P.shape[0]
         if dP.shape[0] != n or ddP.shape[0] != n:
             raise ValueError(f"P, dP, ddP must have the same number of rows, got {n}, {dP.shape[0]}, "
                              f"{ddP.shape[0]}")
-        V = np.zeros((n, self.GAIT_NV))
-        J = np.zeros((n, self.GAIT_NV, 18)) if jacobian else None
-        f, m, reason = self._lib.b7_gait_point, self._mref, self._reason
-        pP, pdP, pddP, pV = P.ctypes.data, dP.ctypes.data, ddP.ctypes.data, V.ctypes.data
-        pJ = J.ctypes.data if jacobian else None
-        cr = 1 if corner_rates else 0
-        for i in range(n):
-            st = f(m, pP + 48 * i, pdP + 48 * i, pddP + 48 * i, cr, pV + 8 * self.GAIT_NV * i,
-                   (pJ + 8 * self.GAIT_NV * 18 * i) if jacobian else None, reason, _REASON)
-            if st != 0:
-                msg = reason.value.decode()
-                if st == 2:
-                    raise ValueError(msg)
-                raise CoreError(st, msg)
-        return V, J
+        return P, dP, ddP
+
+    def _gait_status(self, st):
+        if st != 0:
+            msg = self._reason.value.decode()
+            if st == 2:
+                raise ValueError(msg)
+            raise CoreError(st, msg)
 
     def kinematics_dir(self, X, Xd, dX, dXd):
         """Directional derivative of every entry of kinematics() along (dX, dXd), same dict layout."""

@@ -215,6 +215,23 @@ def _fit(prob, ref, T):
     return np.concatenate([[T], np.linalg.lstsq(M, target.reshape(-1), rcond=None)[0]])
 
 
+# the transcription's 21 point rows (SplineProblem._point_rows) of each of the 22 columns of the
+# old problem's slacks (_Problem.terms: the friction cone's one column is two rows, a two-sided
+# knee limit two columns on one row)
+_TERM_OF_ROW_SRC = np.array([0, 1, 1, 2, 3, 4, 5, 6, 7, 8, 9] + list(range(10, 22)))
+_ROW_OF_TERM = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 7, 8] + list(range(9, 21)))
+
+
+def _violated_minima(s, pp):
+    """The phases s where a point constraint (a column of pp, scaled slacks on the fine grid) is
+    violated at a local minimum of its slack: the refinement adds these (one point per dip between
+    the constraint points, not every violated phase, so the re-solve starts close to its solution)."""
+    inner = np.zeros(pp.shape, bool)
+    inner[1:-1] = (pp[1:-1] <= pp[:-2]) & (pp[1:-1] <= pp[2:])
+    inner[0], inner[-1] = pp[0] <= pp[1], pp[-1] <= pp[-2]
+    return np.unique(s[np.nonzero(inner & (pp < 0))[0]])
+
+
 def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
     T = float(z[0])
     alpha = prob.alpha_of(z)
@@ -265,24 +282,35 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         try:
             z = make()
             nit = 0
-            sf = safety
+            rounds = []
+            sf = np.full(21, float(safety))
             for rnd in range(refine + 2):
+                # a re-solve starts from the last solution without its multipliers: IPOPT's warm start
+                # (multipliers carried to the new points) took 2-3 x more iterations when measured
                 z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter)
                 nit += int(info.get("n_eval", 0))
-                margins, ptmin, _ = _worst(prob, z, s_fine)
-                bad = s_fine[ptmin < 0]
+                rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
+                _, _, pp, _, raw = prob.terms(z, s_fine)
+                margins = raw["natural"]
+                bad = _violated_minima(s_fine, pp)
                 if bad.size == 0 or rnd == refine + 1:
                     break
+                # a row violated between the points gets that violation (x1.5) as extra slack, and the
+                # phases of its dips join the constraint points
+                short = np.maximum(-pp.min(axis=0), 0.0)
+                extra = np.zeros(21)
+                np.maximum.at(extra, _ROW_OF_TERM, short[_TERM_OF_ROW_SRC])
+                sf = np.maximum(sf, safety + 1.5 * extra)
                 if rnd == refine:
-                    sf = 10 * safety    # still violated between the points: one more solve, more slack
+                    sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
                 # the fine phases where a point constraint is violated join the constraint points
-                prob.set_points(np.concatenate([prob.s_pts, bad[:: max(1, bad.size // 40)]]))
+                prob.set_points(np.concatenate([prob.s_pts, bad]))
         except (_core.CoreError, ValueError) as e:
             history.append({"start": d, "error": str(e)})
             continue
         cost = prob.cost_of(z)
         ok = all(v >= 0 for v in margins.values())
-        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit,
+        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
                         "status": int(info["status"]), "message": info["status_msg"].decode()
                         if isinstance(info["status_msg"], bytes) else str(info["status_msg"]),
                         "time": _time.perf_counter() - ts})
@@ -304,7 +332,7 @@ def _bezier_guess(old, d):
     return old.alpha_of(zb), zb[0]
 
 
-def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=4, limits=None,
+def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=3, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
              maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor"):
     """A minimum-torque periodic gait of the knee design at the walking speed.
@@ -341,7 +369,8 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     fine, refine : int
         After a solve, the constraints are checked at ``fine`` phases; the worst points where one is
         violated are added to the constraint points and the solve repeated, up to ``refine`` times
-        ('ipopt': then once more with 10 x ``safety``).
+        ('ipopt': the phases of each dip below a bound join the constraint points, the violated rows get
+        1.5 x their violation as extra slack; then once more with 10 x ``safety``).
     maxiter : int, optional
         Iterations of one solve (default 300 for IPOPT, 150 for SLSQP).
     safety : float, optional

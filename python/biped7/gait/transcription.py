@@ -20,8 +20,16 @@ constraint points and the solve is repeated from its solution.
 respect to (p, p', p'') comes from the C core (``Core.gait_points``, b7_gait_point); the chain rule
 through the spline basis is linear algebra here. The impact map Xd+ = Xd- + D^-1 A^T Lambda,
 A Xd+ = 0 is differentiated through its KKT system with the core's exact directional derivatives of
-D and A (``dynamics_terms_dir``, ``contact_rows_dir``). The Hessian is IPOPT's limited-memory
-quasi-Newton approximation.
+D and A (one core call per evaluation: ``b7_gait_touchdown_terms``). Every point is evaluated in one
+core call (``b7_gait_points``).
+
+**Hessian.** IPOPT gets the Hessian of the Lagrangian (its limited-memory quasi-Newton approximation
+did not converge in 500 iterations where this one takes ~30-60). Per point (``b7_gait_hessian``, one
+core call for all points): V is linear in p'' with a slope depending on p alone and exactly quadratic
+in p', so the (p', p') block is an exact second difference of the values, the p'' blocks follow from
+linearity, and only the six p columns are forward differences of the exact Jacobian; the cost's
+Gauss-Newton term is added exactly. The touchdown rows' Hessian: forward differences of their exact
+Jacobian in the end point's (p, p').
 """
 from __future__ import annotations
 
@@ -209,7 +217,8 @@ class SplineProblem(_Problem):
     def nlp_bounds(self, safety, end_safety=1e-6):
         """Lower and upper bounds of the constraint vector (points, then the end rows), tightened by
         ``safety`` on the (scaled) point rows, so that the constraints hold between the points too,
-        and by ``end_safety`` on the touchdown rows (imposed where they apply)."""
+        and by ``end_safety`` on the touchdown rows (imposed where they apply). ``safety``: one number,
+        or one per point row (21: a row that dipped below its bound between the points gets more)."""
         L = self.limits
         s = self.s_pts
         n = s.size
@@ -226,7 +235,8 @@ class SplineProblem(_Problem):
         lo_e = np.array([L["landing_speed"]] * 2 + [-L["landing_vx"]] * 2 + [0.0] * 2 + [L["liftoff_speed"]] * 2
                         + [L["landing_impulse"]] * 2) / self._end_scale
         hi_e = np.array([np.inf] * 2 + [L["landing_vx"]] * 2 + [np.inf] * 6) / self._end_scale
-        lo, hi = lo + safety, hi - safety
+        sf = np.broadcast_to(np.asarray(safety, dtype=float), (21,))
+        lo, hi = lo + sf, hi - sf
         lo_e, hi_e = lo_e + end_safety, hi_e - end_safety
         lo[:, 7:9] = np.where(np.isfinite(lo[:, 7:9]), lo[:, 7:9], -np.inf)
         eq = np.zeros(8)
@@ -256,9 +266,8 @@ class SplineProblem(_Problem):
         """(cost, constraint vector, cost gradient, constraint Jacobian (dense)) at z."""
         z = np.asarray(z, dtype=float)
         T, P, dP, ddP, U = self._u(z)
-        V, J = self.core.gait_points(P, dP, ddP, jacobian=True, corner_rates=False)
+        V, J = self.core.gait_points(P, dP, ddP, jacobian=True, corner_rates="last")
         ie = self.iend
-        V[ie], J[ie] = self.core.gait_point(P[ie], dP[ie], ddP[ie], jacobian=True, corner_rates=True)
         nz = z.size
         # cost (1/v) sum w G.G
         G = V[:, _G:_G + 6]
@@ -293,7 +302,9 @@ class SplineProblem(_Problem):
         jrows = [-dvel[1], -dvel[3], dvel[0], dvel[2]]
         # impact, right flat, left released
         raw = self.raw
-        Xp, lam, dXp, dlam = impact_derivatives(core, Xe, Xde, 1, "flat", raw)
+        D, dDs, td = raw.touchdown(Xe)
+        terms = (D, dDs)
+        Xp, lam, dXp, dlam = impact_derivatives(core, Xe, Xde, 1, "flat", raw, terms, td[(1, "flat")])
         dXp_u = dXp[0] @ dXe[1:7] + dXp[1] @ dXde
         dlam_u = dlam[0] @ dXe[1:7] + dlam[1] @ dXde
         heel, toe = _split(lam, p)
@@ -303,16 +314,15 @@ class SplineProblem(_Problem):
         jrows += [heel_row @ dlam_u, toe_row @ dlam_u]
         # lift-off: rear corners' z velocity after the impact
         for corner in ("heel", "toe"):
-            A = raw.rows(0, corner, Xe)
+            A, dAs = td[(0, corner)]
             dv = A[1] @ dXp_u
             for j in range(6):
-                dA = raw.drows(0, corner, Xe, j + 1)
-                dv = dv + (dA[1] @ Xp) * dXe[j + 1]
+                dv = dv + (dAs[j][1] @ Xp) * dXe[j + 1]
             rows.append(float(A[1] @ Xp))
             jrows.append(dv)
         # landing order: the right heel alone / toe alone, normal impulse
         for corner in ("heel", "toe"):
-            _, lam1, _, dl1 = impact_derivatives(core, Xe, Xde, 1, corner, raw)
+            _, lam1, _, dl1 = impact_derivatives(core, Xe, Xde, 1, corner, raw, terms, td[(1, corner)])
             rows.append(lam1[1])
             jrows.append(dl1[0][1] @ dXe[1:7] + dl1[1][1] @ dXde)
         sc = self._end_scale
@@ -350,14 +360,7 @@ class SplineProblem(_Problem):
         wG = sigma * 2 * (self.w_pts[:, None] * G * self.cw) / self.speed
         nu[:, _G:_G + 6] += wG
         g_u = np.matmul(nu[:, None, :], J)[:, 0, :]                    # gradient of each point's Lagrangian
-        H = np.zeros((n, 18, 18))
-        for k in range(12):
-            Pk, dPk = P.copy(), dP.copy()
-            (Pk if k < 6 else dPk)[:, k % 6] += h
-            _, Jk = self.core.gait_points(Pk, dPk, ddP, jacobian=True, corner_rates=False)
-            H[:, :, k] = np.matmul(nu[:, None, :], Jk - J)[:, 0, :] / h
-        H[:, :12, 12:] = np.transpose(H[:, 12:, :12], (0, 2, 1))
-        H[:, :12, :12] = (H[:, :12, :12] + np.transpose(H[:, :12, :12], (0, 2, 1))) / 2
+        H = self.core.gait_hessian(P, dP, ddP, nu, h)
         JG = J[:, _G:_G + 6]
         H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), self.cw[None, :, None] * JG)
         # touchdown rows
@@ -408,7 +411,27 @@ class _Raw:
         self.b = {k: np.zeros(n) for k, n in (("X", 9), ("Xd", 9), ("dX", 9), ("dXd", 9), ("D", 81), ("dD", 81),
                                               ("A", 27), ("dA", 27), ("ad", 3), ("c", 3), ("H", 9), ("Q", 9))}
         self.p = {k: v.ctypes.data for k, v in self.b.items()}
+        lib.b7_gait_touchdown_terms.restype = None
+        lib.b7_gait_touchdown_terms.argtypes = [dp] * 6
+        self.t = {"X": np.zeros(9), "D": np.zeros((9, 9)), "dD": np.zeros((6, 9, 9)), "A": np.zeros((5, 3, 9)),
+                  "dA": np.zeros((5, 6, 3, 9))}
+        self.pt = {k: v.ctypes.data for k, v in self.t.items()}
         self.kinds = _core.CONTACTS
+
+    TOUCHDOWN = ((1, "flat"), (1, "heel"), (1, "toe"), (0, "heel"), (0, "toe"))
+
+    def touchdown(self, X):
+        """One core call (b7_gait_touchdown_terms): D(X), its derivatives along q1..q6, and the rows and
+        their derivatives of the contacts in TOUCHDOWN. Returns (D, [dD_j], {(foot, kind): (A, [dA_j])})."""
+        t = self.t
+        t["X"][:] = X
+        self.lib.b7_gait_touchdown_terms(self.m, self.pt["X"], self.pt["D"], self.pt["dD"], self.pt["A"], self.pt["dA"])
+        D, dD, A, dA = t["D"].copy(), t["dD"].copy(), t["A"].copy(), t["dA"].copy()
+        rows = {}
+        for k, key in enumerate(self.TOUCHDOWN):
+            r = 3 if key[1] == "flat" else 2
+            rows[key] = (A[k, :r], list(dA[k, :, :r]))
+        return D, list(dD), rows
 
     def D(self, X):
         b, p = self.b, self.p
@@ -452,14 +475,14 @@ class _Raw:
         return b["dA"][:9 * r].reshape(r, 9).copy()
 
 
-def impact_derivatives(core, X, Xm, foot, kind, raw=None):
+def impact_derivatives(core, X, Xm, foot, kind, raw=None, terms=None, rows=None):
     """The plastic impact onto one foot's contact (the other released): Xd+ (9), the impulse (rows),
     and their exact derivatives: ((dXp/dX[q1..q6] (9, 6), dXp/dXm (9, 9)), (dlam/dX (r, 6),
     dlam/dXm (r, 9))). The impact solves [D, -A^T; A, 0] [Xd+; lam] = [D Xd-; 0] (the core's b7_impact);
     its derivatives solve the same matrix with the core's exact dD and dA."""
     raw = raw or _Raw(core)
-    D = raw.D(X)
-    A = raw.rows(foot, kind, X)
+    D, dDs = terms if terms is not None else inertia_derivatives(raw, X)
+    A, dAs = rows if rows is not None else (raw.rows(foot, kind, X), [raw.drows(foot, kind, X, j + 1) for j in range(6)])
     r = A.shape[0]
     K = np.zeros((9 + r, 9 + r))
     K[:9, :9], K[:9, 9:], K[9:, :9] = D, -A.T, A
@@ -468,13 +491,17 @@ def impact_derivatives(core, X, Xm, foot, kind, raw=None):
     Xp, lam = sol[:9], sol[9:]
     R = np.zeros((9 + r, 6 + 9))
     for j in range(6):
-        dD = raw.dD(X, j + 1)
-        dA = raw.drows(foot, kind, X, j + 1)
+        dD, dA = dDs[j], dAs[j]
         R[:9, j] = -dD @ (Xp - Xm) + dA.T @ lam
         R[9:, j] = -dA @ Xp
     R[:9, 6:] = D
     dsol = np.linalg.solve(K, R)
     return Xp, lam, (dsol[:9, :6], dsol[:9, 6:]), (dsol[9:, :6], dsol[9:, 6:])
+
+
+def inertia_derivatives(raw, X):
+    """D(X) and its exact derivatives along q1..q6 (a list of six 9x9), shared by the impacts at X."""
+    return raw.D(X), [raw.dD(X, j + 1) for j in range(6)]
 
 
 class _IpoptAdapter:
@@ -483,7 +510,7 @@ class _IpoptAdapter:
     def __init__(self, prob, cost_scale):
         self.prob, self.cs = prob, cost_scale
         self._z = None
-        self.n_eval = 0
+        self.n_eval = self.n_hess = 0
         n = prob.s_pts.size
         # sparsity: a point's rows depend on T and on the coefficients whose basis is nonzero there
         nz = prob.nz
@@ -531,12 +558,13 @@ class _IpoptAdapter:
         return np.tril_indices(self.prob.nz)
 
     def hessian(self, z, lagrange, obj_factor):
+        self.n_hess += 1
         H = self.prob.hessian(z, lagrange, obj_factor / self.cs)
         return H[np.tril_indices(self.prob.nz)]
 
 
 def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact'):
-    """One IPOPT solve of the transcription from z0: (z, info dict)."""
+    """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations)."""
     import cyipopt
     ad = _IpoptAdapter(prob, cost_scale=(0.1 * prob.Mg) ** 2 / prob.speed)
     cl, cu = prob.nlp_bounds(safety)
@@ -546,8 +574,8 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
     nlp = cyipopt.Problem(n=prob.nz, m=cl.size, problem_obj=ad, lb=lb, ub=ub, cl=cl, cu=cu)
     for k, v in ((("hessian_approximation", hessian),) + (("tol", tol), ("constr_viol_tol", 1e-10),
                  ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
-                 ("mu_strategy", "adaptive"), ("sb", "yes"), ("limited_memory_max_history", 20))):
+                 ("mu_strategy", "adaptive"), ("sb", "yes"), ("print_timing_statistics", "yes" if print_level >= 5 else "no"), ("limited_memory_max_history", 20))):
         nlp.add_option(k, v)
     z, info = nlp.solve(np.clip(z0, lb, ub))
-    info = dict(info, n_eval=ad.n_eval)
+    info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
     return z, info
