@@ -1,5 +1,5 @@
 """Gait optimisation speed (issues 9 and 16): the new optimiser (direct transcription, IPOPT with exact
-first derivatives from the C core) against the old one (Bezier degree 5, SLSQP with finite-difference
+first and second derivatives from the C core) against the old one (Bezier degree 5, SLSQP with finite-difference
 gradients, three starts), measured in the same run: one gait (knee, speed) from a cold start, and the
 gait library of each knee (0.1 m/s upwards in steps of 0.05 to the fastest feasible speed).
 
@@ -46,8 +46,9 @@ def main():
             g, wall, cpu = timed(G.optimize, knee, a.speed, method=m, strict=False)
             n_eval = sum(h.get("n_eval", 0) for h in g.history)
             res[m] = (g, wall, cpu)
-            print(f"{knee:4} {m:13} {g.cost:12.2f} {str(g.feasible):>8} {wall:9.1f} {cpu:8.1f} {n_eval:6d}",
-                  flush=True)
+            its = [r[1] for h in g.history for r in h.get("rounds", [])]
+            print(f"{knee:4} {m:13} {g.cost:12.2f} {str(g.feasible):>8} {wall:9.1f} {cpu:8.1f} {n_eval:6d}"
+                  + (f"  IPOPT iterations per solve {its}" if its else ""), flush=True)
         (gn, wn, cn), (go, wo, co) = res["ipopt"], res["slsqp-bezier"]
         print(f"     new / old: cost x{gn.cost / go.cost:.3f}, CPU time x{cn / co:.3f} (old {co / cn:.1f} x slower); "
               f"one gait {'meets' if cn <= 1 else 'MISSES'} the 1 s target ({cn:.1f} s CPU)")
@@ -55,6 +56,10 @@ def main():
             continue
         lib, wall, cpu = timed(G.library, knee, progress=False)
         vmax, why = G.fastest(lib)
+        for v, g in lib.items():
+            if not isinstance(g, Exception):
+                print(f"       {v:.2f} m/s  C {g.cost:9.2f}  {g.history[-1].get('time', 0):5.2f} s  "
+                      f"{[r[1] for h in g.history for r in h.get('rounds', [])]}", flush=True)
         n = len(lib)
         print(f"     library {knee}: {n} speeds 0.1..{max(lib):.2f} m/s, wall {wall:.1f} s, CPU {cpu:.1f} s "
               f"({cpu / n:.2f} s CPU a speed); {'meets' if cpu <= 60 else 'MISSES'} the 60 s target; "

@@ -366,14 +366,18 @@ class SplineProblem(_Problem):
         # touchdown rows
         ge, Jg = self._end_rows(V[ie], J[ie])
         g_e = lam_e @ Jg
+        # every touchdown row is linear in the pre-impact rates at a fixed configuration (corner
+        # velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the lift-off
+        # rows A X'+), and X' is linear in p' at fixed p: the (p', p') block is zero, and the p
+        # columns (forward differences of the exact Jacobian) give the rest
         He = np.zeros((18, 18))
-        for k in range(12):
-            Pk, dPk = P[ie].copy(), dP[ie].copy()
-            (Pk if k < 6 else dPk)[k % 6] += h
-            Vk, Jk = self.core.gait_point(Pk, dPk, ddP[ie], jacobian=True, corner_rates=True)
+        for k in range(6):
+            Pk = P[ie].copy()
+            Pk[k] += h
+            Vk, Jk = self.core.gait_point(Pk, dP[ie], ddP[ie], jacobian=True, corner_rates=True)
             He[:, k] = lam_e @ (self._end_rows(Vk, Jk)[1] - Jg) / h
-        He[:12, 12:] = He[12:, :12].T
-        He[:12, :12] = (He[:12, :12] + He[:12, :12].T) / 2
+        He[:6, 6:] = He[6:, :6].T
+        He[:6, :6] = (He[:6, :6] + He[:6, :6].T) / 2
         H[ie] += He
         g_u[ie] += g_e
         g_u[0, 6:12] -= lam_e[12:18]          # the periodicity rows' - p'(0): linear in u, curved in T
