@@ -256,7 +256,7 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
                     maxiter, safety, tol, progress, t0, cost):
     from .problem import _Problem
-    from .transcription import SplineProblem, solve_ipopt
+    from .transcription import SplineProblem, solve_ipopt, warm_multipliers
     prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes, cost)
     s_fine = np.linspace(0.0, 1.0, fine)
     old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
@@ -292,10 +292,10 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
             nit = 0
             rounds = []
             sf = np.maximum(float(safety), inherited_sf if d == "guess" else 0.0)
+            warm = None
             for rnd in range(refine + 2):
-                # a re-solve starts from the last solution without its multipliers: IPOPT's warm start
-                # (multipliers carried to the new points) took 2-3 x more iterations when measured
-                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter)
+                # a re-solve starts from the last solution and its multipliers (carried to the new points)
+                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter, warm=warm)
                 nit += int(info.get("n_eval", 0))
                 rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
                 _, _, pp, _, raw = prob.terms(z, s_fine)
@@ -312,7 +312,9 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
                 if rnd == refine:
                     sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
                 # the fine phases where a point constraint is violated join the constraint points
+                s_old = prob.s_pts
                 prob.set_points(np.concatenate([prob.s_pts, bad]))
+                warm = warm_multipliers(info, s_old, prob.s_pts) if info["status"] in (0, 1) else None
         except (_core.CoreError, ValueError) as e:
             history.append({"start": d, "error": str(e)})
             continue

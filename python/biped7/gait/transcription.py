@@ -567,8 +567,21 @@ class _IpoptAdapter:
         return H[np.tril_indices(self.prob.nz)]
 
 
-def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact'):
-    """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations)."""
+def warm_multipliers(info, s_old, s_new):
+    """IPOPT's multipliers of a solve on the constraint points s_old carried to s_new (a superset: the
+    refinement adds points; the new points' rows start at 0): the ``warm`` of :func:`solve_ipopt`."""
+    lam = np.asarray(info["mult_g"])
+    n_old = s_old.size
+    g = np.zeros((s_new.size, 21))
+    g[np.searchsorted(s_new, s_old)] = lam[:21 * n_old].reshape(n_old, 21)
+    return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
+
+
+def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None):
+    """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations).
+    warm: the multipliers of a previous solve near z0 (:func:`warm_multipliers`), IPOPT's warm start
+    with its iterates pushed 1e-4 inside their bounds (a refinement's re-solve: measured 13-28
+    iterations instead of 17-72; tighter pushes, or the monotone barrier, took more)."""
     import cyipopt
     ad = _IpoptAdapter(prob, cost_scale=(0.1 * prob.Mg) ** 2 / prob.speed)
     cl, cu = prob.nlp_bounds(safety)
@@ -580,6 +593,13 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
                  ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
                  ("mu_strategy", "adaptive"), ("sb", "yes"), ("print_timing_statistics", "yes" if print_level >= 5 else "no"), ("limited_memory_max_history", 20))):
         nlp.add_option(k, v)
-    z, info = nlp.solve(np.clip(z0, lb, ub))
+    if warm is None:
+        z, info = nlp.solve(np.clip(z0, lb, ub))
+    else:
+        for k in ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
+                  "warm_start_slack_bound_frac", "warm_start_mult_bound_push"):
+            nlp.add_option(k, 1e-4)
+        nlp.add_option("warm_start_init_point", "yes")
+        z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=warm[0], zl=warm[1], zu=warm[2])
     info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
     return z, info
