@@ -278,12 +278,13 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         iterator = tqdm(inits, desc=f"gait {knee} {speed:g} m/s", leave=False)
     # a continuation starts with the neighbour's constraint points (its refinement's too): its dips
     # between the points are where this gait's will be, so the first solve usually needs no re-solve
-    # and with its rows' extra slack
-    inherited, inherited_sf = [], np.zeros(21)
+    # (not its rows' extra slack: inherited from speed to speed it would only grow, and measured 18 %
+    # above the minimum at 0.3 m/s after a library from 0.1 m/s)
+    inherited = []
     if guess is not None:
         h = [e for e in getattr(guess, "history", []) if "points" in e]
         if h and len(np.atleast_1d(getattr(guess, "knots", []))) == len(prob.t):
-            inherited, inherited_sf = h[-1]["points"], np.asarray(h[-1]["safety"])
+            inherited = h[-1]["points"]
     for d, make in iterator:
         prob.set_points(inherited if d == "guess" else [])
         ts = _time.perf_counter()
@@ -291,7 +292,7 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
             z = make()
             nit = 0
             rounds = []
-            sf = np.maximum(float(safety), inherited_sf if d == "guess" else 0.0)
+            sf = np.full(21, float(safety))
             warm = None
             for rnd in range(refine + 2):
                 # a re-solve starts from the last solution and its multipliers (carried to the new points)
@@ -323,8 +324,7 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
                         "status": int(info["status"]), "message": info["status_msg"].decode()
                         if isinstance(info["status_msg"], bytes) else str(info["status_msg"]),
-                        "time": _time.perf_counter() - ts, "points": prob.s_pts.tolist(),
-                        "safety": [float(x) for x in sf]})
+                        "time": _time.perf_counter() - ts, "points": prob.s_pts.tolist()})
         key = (not ok, cost if ok else -min(v for v in margins.values()))
         if best is None or key < best[0]:
             best = (key, z.copy(), prob.s_pts.copy())
