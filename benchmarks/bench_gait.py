@@ -1,6 +1,7 @@
 """Gait optimisation speed (issues 9 and 16): the new optimiser (direct transcription, IPOPT with exact
 first and second derivatives from the C core) against the old one (Bezier degree 5, SLSQP with finite-difference
-gradients, three starts), measured in the same run: one gait (knee, speed) from a cold start, and the
+gradients, three starts), measured in the same run: one gait (knee, speed) from a cold start ('ipopt-1':
+the first default start alone; 'ipopt': the default, starts until two agree), and the
 gait library of each knee (0.1 m/s upwards in steps of 0.05 to the fastest feasible speed).
 
 Wall and CPU time are printed: on a shared machine the wall time includes waiting for a core; CPU time
@@ -42,16 +43,19 @@ def main():
     print(f"{'knee':4} {'method':13} {'C (N2m2s/m)':>12} {'feasible':>8} {'wall (s)':>9} {'CPU (s)':>8} {'evals':>6}")
     for knee in a.knees.split(","):
         res = {}
-        for m in ("ipopt", "slsqp-bezier"):
-            g, wall, cpu = timed(G.optimize, knee, a.speed, method=m, strict=False)
+        d0 = min(max(0.2 + 0.3 * a.speed, 0.15), 0.6)      # optimize's first default start
+        for m in ("ipopt-1", "ipopt", "slsqp-bezier"):
+            kw = dict(starts=[d0]) if m == "ipopt-1" else {}
+            g, wall, cpu = timed(G.optimize, knee, a.speed, method=m.split("-1")[0], strict=False, **kw)
             n_eval = sum(h.get("n_eval", 0) for h in g.history)
             res[m] = (g, wall, cpu)
             its = [r[1] for h in g.history for r in h.get("rounds", [])]
             print(f"{knee:4} {m:13} {g.cost:12.2f} {str(g.feasible):>8} {wall:9.1f} {cpu:8.1f} {n_eval:6d}"
                   + (f"  IPOPT iterations per solve {its}" if its else ""), flush=True)
-        (gn, wn, cn), (go, wo, co) = res["ipopt"], res["slsqp-bezier"]
+        (gn, wn, cn), (go, wo, co), (g1, w1, c1) = res["ipopt"], res["slsqp-bezier"], res["ipopt-1"]
         print(f"     new / old: cost x{gn.cost / go.cost:.3f}, CPU time x{cn / co:.3f} (old {co / cn:.1f} x slower); "
-              f"one gait {'meets' if cn <= 1 else 'MISSES'} the 1 s target ({cn:.1f} s CPU)")
+              f"one gait {'meets' if cn <= 1 else 'MISSES'} the 1 s target ({cn:.1f} s CPU; one start "
+              f"{c1:.1f} s, C {g1.cost:.2f})")
         if a.no_library:
             continue
         lib, wall, cpu = timed(G.library, knee, progress=False)

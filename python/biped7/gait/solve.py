@@ -269,8 +269,10 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         inits.append(("guess", lambda: _fit(prob, lambda s: guess.reference(s)[0], float(guess.step_length) / speed)))
     for d in starts:
         inits.append((float(d), lambda d=d: prob.from_bezier(*_bezier_guess(old, float(d)))))
-    # with the default starts (or a guess) the later ones run only when the earlier ones fail
-    stop_on_success = default or guess is not None
+    # a guess: the default starts run only if it fails. The default starts (no guess): until two
+    # feasible ones agree on the cost (1e-3), at most all three: one cold start alone lands in a
+    # dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28; RK 0.4: 41.40 against 39.97)
+    stop_on_success = guess is not None
     history, best = [], None
     iterator = inits
     if progress:
@@ -330,6 +332,10 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
             best = (key, z.copy(), prob.s_pts.copy())
         if ok and stop_on_success:
             break         # the first start succeeded: the others only back it up
+        if default and guess is None:
+            costs = sorted(h["cost"] for h in history if h.get("feasible"))
+            if any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:])):
+                break     # two starts found the same gait: the cheapest found is not one start's accident
     if best is None:
         raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
                              f"{history[-1].get('error')}", "core", {})
@@ -369,8 +375,9 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     limits : dict, optional
         Overrides of :data:`DEFAULT_LIMITS` (finite numbers).
     starts : list of float, optional
-        Initial step lengths (m); default: one speed-dependent guess, with two more tried only if
-        it fails ('ipopt'), or three ('slsqp-bezier').
+        Initial step lengths (m), every one solved, the cheapest feasible gait kept; default: a
+        speed-dependent d0, 0.8 d0, 1.25 d0, solved until two feasible gaits agree on the cost (1e-3)
+        ('ipopt'; the problem has local minima), or all three ('slsqp-bezier').
     guess : Gait, optional
         'ipopt': start from this gait's design (continuation, e.g. from a neighbouring speed).
     n_grid, n_quad, maxfev, agree : Bezier methods only (constraint grid, quadrature nodes, the
