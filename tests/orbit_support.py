@@ -11,6 +11,6 @@ def ci_gait(tmp_path_factory, built_fmu):
     path = tmp_path_factory.getbasetemp() / f"orbit_gait_{KNEE}_{SPEED}.npz"
     if path.exists():
         return G.load(path)
-    g = G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21)
+    g = G.optimize(KNEE, SPEED, degree=4, starts=[0.3], n_grid=21, nodes=4)   # the gait issue 17 was measured on
     g.save(path)
     return g
