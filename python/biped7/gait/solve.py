@@ -215,6 +215,23 @@ def _fit(prob, ref, T):
     return np.concatenate([[T], np.linalg.lstsq(M, target.reshape(-1), rcond=None)[0]])
 
 
+# the transcription's 21 point rows (SplineProblem._point_rows) of each of the 22 columns of the
+# old problem's slacks (_Problem.terms: the friction cone's one column is two rows, a two-sided
+# knee limit two columns on one row)
+_TERM_OF_ROW_SRC = np.array([0, 1, 1, 2, 3, 4, 5, 6, 7, 8, 9] + list(range(10, 22)))
+_ROW_OF_TERM = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 7, 8] + list(range(9, 21)))
+
+
+def _violated_minima(s, pp):
+    """The phases s where a point constraint (a column of pp, scaled slacks on the fine grid) is
+    violated at a local minimum of its slack: the refinement adds these (one point per dip between
+    the constraint points, not every violated phase, so the re-solve starts close to its solution)."""
+    inner = np.zeros(pp.shape, bool)
+    inner[1:-1] = (pp[1:-1] <= pp[:-2]) & (pp[1:-1] <= pp[2:])
+    inner[0], inner[-1] = pp[0] <= pp[1], pp[-1] <= pp[-2]
+    return np.unique(s[np.nonzero(inner & (pp < 0))[0]])
+
+
 def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
     T = float(z[0])
     alpha = prob.alpha_of(z)
@@ -239,7 +256,7 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
                     maxiter, safety, tol, progress, t0, cost):
     from .problem import _Problem
-    from .transcription import SplineProblem, solve_ipopt
+    from .transcription import SplineProblem, solve_ipopt, warm_multipliers
     prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes, cost)
     s_fine = np.linspace(0.0, 1.0, fine)
     old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
@@ -252,45 +269,73 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         inits.append(("guess", lambda: _fit(prob, lambda s: guess.reference(s)[0], float(guess.step_length) / speed)))
     for d in starts:
         inits.append((float(d), lambda d=d: prob.from_bezier(*_bezier_guess(old, float(d)))))
-    # with the default starts (or a guess) the later ones run only when the earlier ones fail
-    stop_on_success = default or guess is not None
+    # a guess: the default starts run only if it fails. The default starts (no guess): until two
+    # feasible ones agree on the cost (1e-3), at most all three: one cold start alone lands in a
+    # dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28; RK 0.4: 41.40 against 39.97)
+    stop_on_success = guess is not None
     history, best = [], None
     iterator = inits
     if progress:
         from tqdm import tqdm
         iterator = tqdm(inits, desc=f"gait {knee} {speed:g} m/s", leave=False)
+    # a continuation starts with the neighbour's constraint points (its refinement's too): its dips
+    # between the points are where this gait's will be, so the first solve usually needs no re-solve
+    # (not its rows' extra slack: inherited from speed to speed it would only grow, and measured 18 %
+    # above the minimum at 0.3 m/s after a library from 0.1 m/s)
+    inherited = []
+    if guess is not None:
+        h = [e for e in getattr(guess, "history", []) if "points" in e]
+        if h and len(np.atleast_1d(getattr(guess, "knots", []))) == len(prob.t):
+            inherited = h[-1]["points"]
     for d, make in iterator:
-        prob.set_points([])
+        prob.set_points(inherited if d == "guess" else [])
         ts = _time.perf_counter()
         try:
             z = make()
             nit = 0
-            sf = safety
+            rounds = []
+            sf = np.full(21, float(safety))
+            warm = None
             for rnd in range(refine + 2):
-                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter)
+                # a re-solve starts from the last solution and its multipliers (carried to the new points)
+                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter, warm=warm)
                 nit += int(info.get("n_eval", 0))
-                margins, ptmin, _ = _worst(prob, z, s_fine)
-                bad = s_fine[ptmin < 0]
+                rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
+                _, _, pp, _, raw = prob.terms(z, s_fine)
+                margins = raw["natural"]
+                bad = _violated_minima(s_fine, pp)
                 if bad.size == 0 or rnd == refine + 1:
                     break
+                # a row violated between the points gets that violation (x1.5) as extra slack, and the
+                # phases of its dips join the constraint points
+                short = np.maximum(-pp.min(axis=0), 0.0)
+                extra = np.zeros(21)
+                np.maximum.at(extra, _ROW_OF_TERM, short[_TERM_OF_ROW_SRC])
+                sf = np.maximum(sf, safety + 1.5 * extra)
                 if rnd == refine:
-                    sf = 10 * safety    # still violated between the points: one more solve, more slack
+                    sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
                 # the fine phases where a point constraint is violated join the constraint points
-                prob.set_points(np.concatenate([prob.s_pts, bad[:: max(1, bad.size // 40)]]))
+                s_old = prob.s_pts
+                prob.set_points(np.concatenate([prob.s_pts, bad]))
+                warm = warm_multipliers(info, s_old, prob.s_pts) if info["status"] in (0, 1) else None
         except (_core.CoreError, ValueError) as e:
             history.append({"start": d, "error": str(e)})
             continue
         cost = prob.cost_of(z)
         ok = all(v >= 0 for v in margins.values())
-        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit,
+        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
                         "status": int(info["status"]), "message": info["status_msg"].decode()
                         if isinstance(info["status_msg"], bytes) else str(info["status_msg"]),
-                        "time": _time.perf_counter() - ts})
+                        "time": _time.perf_counter() - ts, "points": prob.s_pts.tolist()})
         key = (not ok, cost if ok else -min(v for v in margins.values()))
         if best is None or key < best[0]:
             best = (key, z.copy(), prob.s_pts.copy())
         if ok and stop_on_success:
             break         # the first start succeeded: the others only back it up
+        if default and guess is None:
+            costs = sorted(h["cost"] for h in history if h.get("feasible"))
+            if any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:])):
+                break     # two starts found the same gait: the cheapest found is not one start's accident
     if best is None:
         raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
                              f"{history[-1].get('error')}", "core", {})
@@ -304,7 +349,7 @@ def _bezier_guess(old, d):
     return old.alpha_of(zb), zb[0]
 
 
-def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=4, limits=None,
+def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=3, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
              maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor"):
     """A minimum-torque periodic gait of the knee design at the walking speed.
@@ -330,8 +375,9 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     limits : dict, optional
         Overrides of :data:`DEFAULT_LIMITS` (finite numbers).
     starts : list of float, optional
-        Initial step lengths (m); default: one speed-dependent guess, with two more tried only if
-        it fails ('ipopt'), or three ('slsqp-bezier').
+        Initial step lengths (m), every one solved, the cheapest feasible gait kept; default: a
+        speed-dependent d0, 0.8 d0, 1.25 d0, solved until two feasible gaits agree on the cost (1e-3)
+        ('ipopt'; the problem has local minima), or all three ('slsqp-bezier').
     guess : Gait, optional
         'ipopt': start from this gait's design (continuation, e.g. from a neighbouring speed).
     n_grid, n_quad, maxfev, agree : Bezier methods only (constraint grid, quadrature nodes, the
@@ -341,7 +387,8 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     fine, refine : int
         After a solve, the constraints are checked at ``fine`` phases; the worst points where one is
         violated are added to the constraint points and the solve repeated, up to ``refine`` times
-        ('ipopt': then once more with 10 x ``safety``).
+        ('ipopt': the phases of each dip below a bound join the constraint points, the violated rows get
+        1.5 x their violation as extra slack; then once more with 10 x ``safety``).
     maxiter : int, optional
         Iterations of one solve (default 300 for IPOPT, 150 for SLSQP).
     safety : float, optional
