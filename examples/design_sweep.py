@@ -7,11 +7,14 @@ default 0.08 m and moves c from 0.2 to 0.8 (r1 = 0.016 .. 0.064 m; the model acc
 0 <= r2 < l2, r1 + r2 > 0), at speeds 0.2 .. 0.6 m/s; CK (which has no radii) at the same speeds. Every
 point is a minimum-torque gait of biped7.gait.optimize, run by biped7.study.gait_sweep on a local Dask
 cluster (2 worker processes), each finished point kept in a store so a rerun (or a killed run) only
-computes what is missing.
+computes what is missing. Then each RK point is optimised again from its neighbours' gaits in c (same
+speed) and the cheapest kept, until nothing changes: a cold start can end in a dearer local minimum
+(RK 0.3 m/s, c = 0.65: 21.77 cold, 16.28 from a neighbour's gait); this polish is not stored (a few
+minutes on 2 workers).
 
 Writes into --out (default out/): design_sweep.csv (one row per point: knee, speed, r1, r2, c, cost,
-cost of transport, period, step length, feasible, reason, and RK/CK, the cost against CK's at that
-speed), design_sweep.png (cost against speed, one curve per c, CK for reference; RK/CK against c, one
+cost of transport, period, step length, feasible, reason, RK/CK, the cost against CK's at that
+speed, and polished_from: the neighbour whose gait gave a cheaper minimum), design_sweep.png (cost against speed, one curve per c, CK for reference; RK/CK against c, one
 curve per speed), and design_sweep.md (the RK/CK table).
 
 Run: .venv/bin/python examples/design_sweep.py [--quick] [--out DIR] [--store DIR] [--workers N]
@@ -48,14 +51,63 @@ def quick_options():
     return {k: v for k, v in o.items() if k in known}
 
 
-def sweep(speeds, cs, options, store, workers):
+def reoptimise(speed, c, guess_file):
+    """RK at (speed, c) started from another point's gait (a worker task): (cost, gait) or None."""
+    try:
+        g = G.optimize("RK", speed, params=radii(c), guess=G.load(guess_file))
+    except Exception:       # noqa: BLE001  (an infeasible start from that guess: the point keeps its gait)
+        return None
+    return g.cost, g
+
+
+def polish(rk, client, out, passes=3):
+    """Each RK point optimised again from the gaits of its neighbours in c (same speed), the cheapest
+    kept, until a pass changes nothing: a cold start can end in a dearer local minimum (RK 0.3 m/s,
+    c = 0.65: 21.77 cold, 16.28 from the c = 0.5 or 0.8 gait). Rows changed: cost, cot, period,
+    step_length, file (the polished gait, saved in OUT/design_sweep_polished/), polished_from."""
+    from tqdm import tqdm
+    rk = rk.copy()
+    rk["polished_from"] = ""
+    keep = out / "design_sweep_polished"
+    keep.mkdir(parents=True, exist_ok=True)
+    for _ in range(passes):
+        ok = rk[rk["feasible"] & rk["file"].notna()]
+        jobs = []
+        for i, row in ok.iterrows():
+            same = ok[np.isclose(ok["speed"], row.speed)].sort_values("c")
+            k = list(same.index).index(i)
+            for j in (k - 1, k + 1):
+                if 0 <= j < len(same):
+                    nb = same.iloc[j]
+                    jobs.append((i, nb.c, client.submit(reoptimise, row.speed, row.c, nb.file, pure=False)))
+        changed = 0
+        for i, c_from, fut in tqdm(jobs, desc="polish: RK from its neighbours in c", unit="gait"):
+            res = fut.result()
+            if res is None or res[0] >= rk.at[i, "cost"] * (1 - 1e-4):
+                continue
+            cost, g = res
+            f = keep / f"RK_{rk.at[i, 'speed']:.2f}_c{rk.at[i, 'c']:.2f}.npz"
+            g.save(f)
+            rk.loc[i, ["cost", "cot", "period", "step_length", "file"]] = [cost, g.cost_of_transport, g.period,
+                                                                            g.step_length, str(f)]
+            rk.at[i, "polished_from"] = f"c = {c_from:.2f}"
+            changed += 1
+        print(f"polish: {changed} of {len(ok)} RK points cheaper from a neighbour's gait")
+        if not changed:
+            break
+    return rk
+
+
+def sweep(speeds, cs, options, store, workers, out, quick=False):
     from dask.distributed import Client, LocalCluster
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0") as cl, \
             Client(cl) as client:
         ck = gait_sweep("CK", speeds, client=client, store=store, **options)
         rk = gait_sweep("RK", speeds, [radii(c) for c in cs], client=client, store=store, **options)
+        rk["c"] = rk["r1"] / (rk["r1"] + rk["r2"])
+        if not quick:
+            rk = polish(rk, client, out)
     ck["r1"], ck["r2"], ck["c"] = np.nan, np.nan, 1.0       # CK: the joint is the motor's (c = 1)
-    rk["c"] = rk["r1"] / (rk["r1"] + rk["r2"])
     import pandas as pd
     df = pd.concat([ck, rk], ignore_index=True)
     # RK/CK where both have a gait (with --quick's unconverged points too: they are marked)
@@ -136,9 +188,9 @@ def main():
     out.mkdir(parents=True, exist_ok=True)
     store = Path(a.store) if a.store else out / ("design_sweep_quick" if a.quick else "design_sweep_store")
     speeds, cs, options = ([0.4], [0.5], quick_options()) if a.quick else (SPEEDS, CS, {})
-    df = sweep(speeds, cs, options, store, a.workers)
+    df = sweep(speeds, cs, options, store, a.workers, out, a.quick)
     cols = ["knee", "speed", "r1", "r2", "c", "cost", "rk_over_ck", "both_feasible", "cot", "period", "step_length", "feasible",
-            "limit", "reason", "seconds", "file"]
+            "limit", "reason", "seconds", "file"] + (["polished_from"] if "polished_from" in df else [])
     df[cols].to_csv(out / "design_sweep.csv", index=False, float_format="%.10g")
     png = plot(df, out / "design_sweep.png", a.quick)
     md = markdown(df)
