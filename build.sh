@@ -76,7 +76,7 @@ test_all() {
 
 demo() {
     echo "== biped7 demo: set-up (virtualenv with the runtime dependencies, about a minute the first time;"
-    echo "   core and FMU, about 20 s), push recovery (about 15 s), walking (about 30 s); pictures in out/"
+    echo "   core and FMU, about 20 s), push recovery (about 15 s), walking (about 20 s); pictures in out/"
     local t0=$SECONDS
     venv
     fmu
