@@ -191,23 +191,28 @@ def test_an_independent_optimiser_from_the_solution_finds_nothing_cheaper():
 
 
 def test_library_continues_from_the_neighbour():
-    """Each speed starts from the slower neighbour's gait and reaches a minimum at least as low as a
-    cold start's (the problem has local minima; 1e-3), with fewer evaluations; a speed without a gait
-    is kept as its GaitInfeasible."""
+    """The anchor's cold minimum (0.15 m/s) is continued both ways and each speed keeps the cheaper gait,
+    so 0.2 m/s, not an anchor, reaches the cold start's minimum (within 1 %) where the upward-only
+    continuation from 0.1 m/s follows a dearer branch (on this mesh 104.9 against the cold 9.19,
+    measured with passes=0, anchors=[]); a speed without a gait is kept as its GaitInfeasible."""
     opts = dict(intervals=6, nodes=3)
-    lib = G.library("CK", [0.35, 0.3, 3.5], progress=False, **opts)
-    assert list(lib) == [0.3, 0.35, 3.5]
-    g1, g2 = lib[0.3], lib[0.35]
+    lib = G.library("CK", [0.2, 0.15, 0.1, 3.5], anchors=[0.15], progress=False, **opts)
+    assert list(lib) == [0.1, 0.15, 0.2, 3.5]
+    g = lib[0.2]
     assert isinstance(lib[3.5], G.GaitInfeasible) and lib[3.5].constraint == "speed"
-    assert g2.history[0]["start"] == "guess" and g2.history[0]["feasible"] and len(g2.history) == 1
-    cold = G.optimize("CK", 0.35, **opts)
-    assert g2.cost <= cold.cost * (1 + 1e-3) and g2.feasible
-    assert g2.history[0]["n_eval"] < cold.history[0]["n_eval"]
-    assert G.fastest(lib) == (0.35, lib[3.5])
+    assert g.history[0]["start"] == "guess" and g.history[0]["feasible"] and len(g.history) == 1
+    cold = G.optimize("CK", 0.2, **opts)
+    assert g.feasible and g.cost <= cold.cost * (1 + 1e-2)
+    assert g.history[0]["n_eval"] < cold.history[0]["n_eval"]
+    assert G.fastest(lib) == (0.2, lib[3.5])
     with pytest.raises(ValueError, match="speeds"):
         G.library("CK", [], progress=False)
     with pytest.raises(ValueError, match="speeds"):
         G.library("CK", [0.3, float("nan")], progress=False)
+    with pytest.raises(ValueError, match="anchors"):
+        G.library("CK", [0.3, 0.35], anchors=[0.4], progress=False)
+    with pytest.raises(ValueError, match="passes"):
+        G.library("CK", [0.3, 0.35], passes=-1, progress=False)
 
 
 def test_a_version_1_bezier_gait_still_loads_and_is_its_bernstein_polynomial(tmp_path):
