@@ -9,6 +9,7 @@ from .solve import optimize
 STEP = 0.05          # m/s: the default spacing of a library's speeds
 FIRST = 0.1          # m/s: the default slowest speed
 REL = 1e-6           # a gait replaces another only if cheaper by more than this (relative)
+BUMP = 1e-3          # a speed dearer than both neighbours by more than this (relative) is cold-started
 
 
 def _cheaper(a, b):
@@ -18,6 +19,32 @@ def _cheaper(a, b):
     if b is None or isinstance(b, Exception):
         return a
     return b if b.cost < a.cost * (1 - REL) else a
+
+
+def _sweeps(out, vs, changed, moved, passes, solve):
+    """Sweeps down, up, down ... over the speeds vs: each speed re-solved from a neighbour in
+    ``changed`` (the previous sweep's improvements) or ``moved`` (new gaits, spread both ways), the
+    cheaper gait kept in ``out``; at most ``passes`` sweeps, ending when one improves nothing."""
+    for k in range(passes):
+        order = range(len(vs) - 1, -1, -1) if k % 2 == 0 else range(len(vs))
+        step = 1 if k % 2 == 0 else -1                        # the neighbour we come from
+        improved = set(moved) if k == 0 else set()
+        for i in order:
+            j = i + step
+            if not (0 <= j < len(vs)) or vs[j] not in changed | improved:
+                continue
+            src = out[vs[j]]
+            if isinstance(src, Exception):
+                continue
+            g = _cheaper(out[vs[i]], solve(vs[i], src))
+            if g is not out[vs[i]]:
+                out[vs[i]] = g
+                improved.add(vs[i])
+        if k == 0 and moved:
+            improved |= moved                                 # the next sweep carries them the other way
+        changed = improved
+        if not changed:
+            break
 
 
 def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes=3, progress=True, **options):
@@ -30,7 +57,9 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
     2. anchors: a cold :func:`optimize` (several starts, the cheapest kept) at each anchor speed, kept
        where it is cheaper;
     3. sweeps downwards and upwards: each speed is re-solved from a neighbour whose gait changed in the
-       previous sweep, and keeps the cheaper gait; at most ``passes`` sweeps, ending when none improves.
+       previous sweep, and keeps the cheaper gait; at most ``passes`` sweeps, ending when none improves;
+    4. a speed still dearer than both neighbours (a bump in cost against speed) is cold-started too,
+       and a cheaper gait found so is swept both ways as in 3.
 
     At the end no speed's gait is dearer (by more than 1e-6 relative) than the continuation of its
     neighbours' gaits, and each anchor speed is at least as cheap as a cold start.
@@ -109,7 +138,6 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
         ok = [v for v in vs if not isinstance(out[v], Exception)]
         if anchors is None:
             anchors = sorted({ok[len(ok) // 2], ok[-1]}) if len(ok) >= 3 else []
-        changed = set(vs)                                     # the first sweep tries every speed
         moved = set()
         for a in anchors:                                     # 2. cold starts at the anchors
             if a in out:
@@ -117,24 +145,18 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
                 if g is not out[a]:
                     out[a] = g
                     moved.add(a)
-        for k in range(passes):                               # 3. sweeps down, up, down ...
-            order = range(len(vs) - 1, -1, -1) if k % 2 == 0 else range(len(vs))
-            step = 1 if k % 2 == 0 else -1                    # the neighbour we come from
-            improved = set(moved) if k == 0 else set()      # an anchor's gait goes both ways
-            for i in order:
-                j = i + step
-                if not (0 <= j < len(vs)) or vs[j] not in changed | improved:
-                    continue
-                src = out[vs[j]]
-                if isinstance(src, Exception):
-                    continue
-                g = _cheaper(out[vs[i]], solve(vs[i], src))
-                if g is not out[vs[i]]:
-                    out[vs[i]] = g
-                    improved.add(vs[i])
-            changed = improved
-            if not changed:
-                break
+        _sweeps(out, vs, set(vs), moved, passes, solve)      # 3. (the first sweep tries every speed)
+        if passes:                                            # 4. a bump: dearer than both neighbours
+            moved = set()
+            for i in range(1, len(vs) - 1):
+                c = [getattr(out[vs[i + d]], "cost", None) for d in (-1, 0, 1)]
+                if None not in c and vs[i] not in anchors and c[1] > max(c[0], c[2]) * (1 + BUMP):
+                    g = _cheaper(out[vs[i]], solve(vs[i], None))
+                    if g is not out[vs[i]]:
+                        out[vs[i]] = g
+                        moved.add(vs[i])
+            if moved:
+                _sweeps(out, vs, set(), moved, passes, solve)
     finally:
         if bar is not None:
             bar.close()
