@@ -151,6 +151,7 @@ def _load():
         "b7_contact_rows": (C.c_int, [P(_Model), C.c_int, C.c_int, dp, dp, dp, dp, dp]),
         "b7_kinematics_eval": (None, [P(_Model), dp, dp, P(_Kinematics)]),
         "b7_forward_dynamics": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, C.c_int, P(_FD), R, sz]),
+        "b7_forward_dynamics_ct": (C.c_int, [P(_Model), dp, dp, dp, P(_Contacts), P(_FD), R, sz]),
         "b7_inverse_dynamics": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, C.c_int, P(_ID), R, sz]),
         "b7_impact": (C.c_int, [P(_Model), dp, dp, C.c_int, C.c_int, dp, dp, R, sz]),
         "b7_constraint_error": (C.c_double, [P(_Model), dp, P(_Contacts)]),

@@ -930,12 +930,7 @@ class LandingChain:
     def __init__(self, gait, params=None):
         allp = dict(gait.params, **(params or {}))
         self.core = core = _core.Core(gait.knee, {k: v for k, v in allp.items() if k in _core.PARAM_NAMES})
-        lib = core._lib
-        P = ctypes.POINTER
-        self._fd = fd = lib.b7_forward_dynamics_ct
-        fd.restype = ctypes.c_int
-        fd.argtypes = [P(_core._Model), ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, P(_core._Contacts),
-                       P(_core._FD), ctypes.c_char_p, ctypes.c_size_t]
+        self._fd = core._lib.b7_forward_dynamics_ct     # the forward dynamics with the slip state (core.py's table)
         self._res = _core._FD()
 
     # the mode: (kinds (2), slips (2), anchors (2))
