@@ -231,7 +231,9 @@ def test_the_console_script_is_installed_with_the_package():
     try:
         eps = metadata.distribution("biped7").entry_points
     except metadata.PackageNotFoundError:
-        pytest.skip("biped7 is not installed (tests run from the checkout's python/ only)")
+        # ./build.sh test installs the package (editable): in CI a missing install fails, elsewhere a visible skip
+        from conftest import missing_tool
+        missing_tool("biped7 is not installed (tests run from the checkout's python/ only)")
     (ep,) = [e for e in eps if e.group == "console_scripts" and e.name == "biped7"]
     assert ep.value == "biped7.cli:main"
     from pathlib import Path
