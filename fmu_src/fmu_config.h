@@ -19,6 +19,11 @@
     "Baumgarte stabilisation, contact events as event indicators"
 #define MODEL_DEFAULT_STOP_TIME 1.0
 #define MODEL_DEFAULT_STEP_SIZE 1e-3
+/* DefaultExperiment tolerance: the start value of solver_tolerance (b7_sim_options_default). Importers
+ * that integrate Model Exchange take it as their relative tolerance when the user gives none (fmpy,
+ * OMSimulator); at it ME meets CS on the impact-rich drops to ~1e-6 (README_FMU.md, "Model Exchange"),
+ * where the importers' own default (1e-4 .. 1e-6) would not. */
+#define MODEL_DEFAULT_TOLERANCE(d) ((d)->o.tolerance)
 
 typedef struct {
     /* parameters */

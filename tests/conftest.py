@@ -27,3 +27,25 @@ def missing_tool(reason):
     if os.environ.get("CI"):
         pytest.fail(f"{reason} (CI must run this check)")
     pytest.skip(reason)
+
+
+_FMPY_DEFAULT_LOGGER = []
+
+
+@pytest.fixture(autouse=True)
+def _fmpy_default_logger_restored():
+    """fmpy (0.3.32) formats an FMU's printf-style messages through one process-wide pointer to a Python
+    logger (fmpy.logging.addLoggerProxy, which puts its C proxy in the callbacks and keeps the Python
+    logger in that pointer): simulate_fmu(logger=f) points it at f's ctypes callback and frees that
+    callback when it returns, so a later simulate_fmu without a logger (fmpy's default callbacks, whose
+    logger is the proxy) crashes on the FMU's first message. After each test the pointer goes back to
+    fmpy's default logger (kept alive here)."""
+    yield
+    if "fmpy.fmi2" in sys.modules:
+        import ctypes
+        from fmpy.fmi2 import defaultCallbacks, fmi2CallbackLoggerTYPE, printLogMessage
+        from fmpy.logging import addLoggerProxy
+        if not _FMPY_DEFAULT_LOGGER:
+            _FMPY_DEFAULT_LOGGER.append(fmi2CallbackLoggerTYPE(printLogMessage))
+        defaultCallbacks.logger = _FMPY_DEFAULT_LOGGER[0]
+        addLoggerProxy(ctypes.byref(defaultCallbacks))

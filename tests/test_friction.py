@@ -231,6 +231,64 @@ def test_model_exchange_gives_the_events_and_final_state_of_co_simulation(case):
     assert err[1e-8] > 100 * err[1e-11] and err[1e-7] > err[1e-8] > err[1e-9] > err[1e-10] > err[1e-11]
 
 
+def me_driven_by_scipy(rtol, method, case):
+    """One of the issue's runs in Model Exchange through the suite's independent ME driver (scipy's
+    solve_ivp with the event indicators as event functions, me_support.integrate), with the absolute
+    tolerance the FMI 2.0 standard suggests, nominal * tolerance * 0.01 (every nominal is 1): the final
+    state and the event instants."""
+    import inspect
+    import me_support as M
+    src = inspect.getsource(M.integrate).replace('method="DOP853"', "method=METHOD")
+    ns = dict(vars(M), METHOD=method)
+    exec(src, ns)
+    me = M.ME()
+    try:
+        me.start(case_start(case), params={"contact_auto": True, "knee": "RK"},
+                 contact_left="none", contact_right="none")
+        _, xs = ns["integrate"](me, 1.0, rtol=rtol, atol=0.01 * rtol)
+        return xs[-1], np.unique(np.round([t for t, changed in me.events if changed], 7))
+    finally:
+        me.free()
+
+
+@pytest.mark.parametrize("case", ["drop", "tilted"])
+def test_model_exchange_at_rtol_1e8_equals_co_simulation_under_an_implicit_runge_kutta(case):
+    """The done-when's figure at the issue's tolerance 1e-8: the FMU's Model Exchange equations, integrated
+    by an L-stable implicit Runge-Kutta method (scipy's Radau, order 5) at rtol 1e-8, give CS's events to
+    1e-6 s and its final state to 1e-6 on both runs. fmpy's CVode (a BDF method) does not at 1e-8 (drop
+    2.5e-5, tilted 1.9e-4: the test above), and neither does scipy's BDF through the same driver (printed):
+    the gap at 1e-8 is the BDF family's global error over a second of impacts, not a difference between
+    the two interfaces' equations."""
+    y_cs, ev_cs, _, _ = drop_5cm(1e-3, case=case)
+    t_cs = np.unique(np.round(ev_cs["time"], 7))
+    y, t = me_driven_by_scipy(1e-8, "Radau", case)
+    y_bdf, _ = me_driven_by_scipy(1e-8, "BDF", case)
+    print(f"{case}: rtol 1e-8: Radau final |ME - CS| {np.abs(y - y_cs).max():.1e}, "
+          f"events |dt| {np.abs(t - t_cs).max() if len(t) == len(t_cs) else np.inf:.1e}; "
+          f"scipy BDF final |ME - CS| {np.abs(y_bdf - y_cs).max():.1e}")
+    assert len(t) == len(t_cs) > 5
+    np.testing.assert_allclose(t, t_cs, rtol=0, atol=1e-6)
+    assert np.abs(y - y_cs).max() < 1e-6
+
+
+def test_model_exchange_at_the_fmus_default_tolerance_equals_co_simulation():
+    """A tool that integrates Model Exchange with no tolerance of its own takes the modelDescription's
+    DefaultExperiment tolerance (fmpy: otherwise 1e-5): it is the CS solver's, 1e-10, at which fmpy's CVode
+    gives the drop's events to 1e-6 s and final state to 1e-6 of CS (at fmpy's 1e-5 the final state is 1.3e-2 off)."""
+    from fmpy import read_model_description, simulate_fmu
+    md = read_model_description(str(S.fmu_path()))
+    start = {v.name: v.start for v in md.modelVariables}
+    assert float(md.defaultExperiment.tolerance) == float(start["solver_tolerance"]) == 1e-10
+    y_cs, ev_cs, _, _ = drop_5cm(1e-3)
+    r = simulate_fmu(str(S.fmu_path()), fmi_type="ModelExchange", solver="CVode",
+                     start_values={"contact_auto": True, "contact_left": 0, "contact_right": 0, "knee": 2,
+                                   **case_start("drop")},
+                     stop_time=1.0, output_interval=1e-3, output=S.X_NAMES + S.XD_NAMES)
+    y = np.array([r[n][-1] for n in S.X_NAMES + S.XD_NAMES])
+    print(f"drop, ME at the default tolerance: final |ME - CS| {np.abs(y - y_cs).max():.1e}")
+    assert np.abs(y - y_cs).max() < 1e-6
+
+
 # ---- the shipped gaits: they stick at mu = 0.8, and slip (and the FMU says so) at mu = 0.05 --------
 GAITS = Path(__file__).resolve().parents[1] / "examples" / "data"
 

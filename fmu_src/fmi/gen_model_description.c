@@ -249,6 +249,9 @@ int main(int argc, char **argv)
     fputs("  <DefaultExperiment startTime=\"0\"", f);
     attr_real(f, "stopTime", MODEL_DEFAULT_STOP_TIME);
     attr_real(f, "stepSize", MODEL_DEFAULT_STEP_SIZE);
+#ifdef MODEL_DEFAULT_TOLERANCE
+    attr_real(f, "tolerance", MODEL_DEFAULT_TOLERANCE(d));
+#endif
     fputs("/>\n", f);
 
     fputs("  <ModelVariables>\n", f);
