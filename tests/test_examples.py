@@ -196,8 +196,24 @@ def gait_ck_vs_rk(out, stdout):
     assert all(float(r[ci]) > 0 for r in rows)
 
 
+def model_exchange(out, stdout):
+    """fmpy's CVode on the FMU's ME interface against CS: the same event count at every tolerance, the
+    final gap falling with the tolerance, and at the FMU's DefaultExperiment tolerance the drop within
+    1e-6 (events within 1e-6 s)."""
+    c = read_csv(out / "model_exchange.csv")
+    for case in ("drop", "tilted"):
+        rows = [i for i, r in enumerate(c["run"]) if r == case]
+        cs = next(i for i in rows if c["rtol"][i].startswith("CS"))
+        me = [i for i in rows if not c["rtol"][i].startswith(("CS", "default"))]
+        assert len(me) >= 3 and all(c["events"][i] == c["events"][cs] > 5 for i in rows)
+        err = [c["final_err"][i] for i in sorted(me, key=lambda i: -float(c["rtol"][i]))]
+        assert all(a > b for a, b in zip(err, err[1:])), (case, err)
+    d = next(i for i, r in enumerate(c["run"]) if r == "drop" and c["rtol"][i].startswith("default"))
+    assert c["final_err"][d] < 1e-6 and c["event_dt"][d] < 1e-6
+
+
 CHECKS = {f.__name__: f for f in (flagship_push_recovery, double_support_push, toe_balance, ck_vs_rk,
-                                  drop_and_stand, walk, gait_ck_vs_rk)}
+                                  drop_and_stand, walk, gait_ck_vs_rk, model_exchange)}
 
 
 def test_examples_found():
