@@ -1,6 +1,8 @@
 """Walking as a periodic orbit: the computed-torque controller against the periodic LQR of
 biped7.orbit on the same gaits (CK and RK knees, 0.3 and 0.5 m/s), on the FMU with contact_auto.
 
+Controllers: the periodic LQR indexed by the state's phase (orbit.lqr, the default: the transverse
+design), the same LQR indexed by time (orbit.lqr(index="time")), the computed-torque controller.
 For each gait and controller: the Floquet multipliers of the closed loop (the step-to-step map's
 Jacobian from finite differences of whole steps walked on the FMU, biped7.orbit.step_map), the
 decay of the step error after a 1e-3 rad trunk-angle perturbation, the largest mid-step trunk push
@@ -41,10 +43,17 @@ def make_gait(knee, v, out):
     return g
 
 
-def controllers(g, quick, which=("LQR", "computed torque")):
+#: the controllers compared: the periodic LQR indexed by the state's phase (orbit.lqr's default), the
+#: same design indexed by time (orbit.lqr(index="time")), the computed-torque controller
+CONTROLLERS = ("LQR", "LQR time-indexed", "computed torque")
+
+
+def controllers(g, quick, which=CONTROLLERS):
     out = {}
     if "LQR" in which:
         out["LQR"] = orbit.lqr(g)
+    if not quick and "LQR time-indexed" in which:
+        out["LQR time-indexed"] = orbit.lqr(g, index="time")
     if not quick and "computed torque" in which:
         out["computed torque"] = "computed-torque"
     return out
@@ -116,7 +125,7 @@ def plot(results, path):
     # = 1 and the goal 0.5 as lines)
     ax1.axhline(1.0, color="k", lw=0.8, label="|lambda| = 1 (unit circle)")
     ax1.axhline(0.5, color="k", ls=":", lw=0.8, label="|lambda| = 0.5")
-    styles = {"LQR": ("o", "-"), "computed torque": ("x", "--")}
+    styles = {"LQR": ("o", "-"), "LQR time-indexed": ("s", ":"), "computed torque": ("x", "--")}
     for (gname, cname), r in sorted(results.items()):
         lam = np.sort(np.abs(r["multipliers"]))[::-1]
         m, ls = styles[cname]
@@ -129,11 +138,15 @@ def plot(results, path):
     ax1.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     gaits = sorted({g for g, _ in results})
     x = np.arange(len(gaits))
-    for k, cname in enumerate(("computed torque", "LQR")):
+    names = [c for c in ("computed torque", "LQR time-indexed", "LQR") if any(k[1] == c for k in results)]
+    wbar = 0.8 / max(1, len(names))
+    colors = {"computed torque": "tab:orange", "LQR time-indexed": "tab:gray", "LQR": "tab:blue"}
+    for k, cname in enumerate(names):
         fwd = [results.get((g, cname), {}).get("push", (np.nan, np.nan))[0] for g in gaits]
         back = [results.get((g, cname), {}).get("push", (np.nan, np.nan))[1] for g in gaits]
-        ax2.bar(x + (k - 0.5) * 0.38, fwd, 0.36, label=f"{cname}, dq6 > 0")
-        ax2.bar(x + (k - 0.5) * 0.38, [-b for b in back], 0.36, alpha=0.6, label=f"{cname}, dq6 < 0")
+        xs = x + (k - (len(names) - 1) / 2) * wbar
+        ax2.bar(xs, fwd, 0.95 * wbar, color=colors[cname], label=f"{cname}, dq6 > 0")
+        ax2.bar(xs, [-b for b in back], 0.95 * wbar, color=colors[cname], alpha=0.5, label=f"{cname}, dq6 < 0")
     ax2.axhline(0, color="k", lw=0.8)
     ax2.set_xticks(x)
     ax2.set_xticklabels(gaits)
@@ -151,7 +164,7 @@ def main():
     ap.add_argument("--out", default="out", help="output folder")
     ap.add_argument("--cases", default=None, help="e.g. CK:0.3,RK:0.5 (default: CK and RK at 0.3 and 0.5 m/s)")
     ap.add_argument("--plot-only", action="store_true", help="the table and picture from the saved results in --out")
-    ap.add_argument("--controllers", default="LQR,computed torque", help="which controllers (comma-separated)")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS), help="which controllers (comma-separated)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

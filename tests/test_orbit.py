@@ -24,9 +24,14 @@ def ctrl(ci_gait):
     return orbit.lqr(ci_gait, Q=Q_MODERATE, R=R_MODERATE)
 
 
-def test_default_lqr_walks_with_the_trunk_mass_20_percent_off(ci_gait):
-    c = orbit.lqr(ci_gait)
-    assert abs(c.multipliers[0]) < 0.5
+@pytest.fixture(scope="module")
+def default_ctrl(ci_gait):
+    return orbit.lqr(ci_gait)
+
+
+def test_default_lqr_walks_with_the_trunk_mass_20_percent_off(ci_gait, default_ctrl):
+    c = default_ctrl
+    assert abs(c.multipliers[0]) < 0.5 and c.index == "phase"
     for f in (0.8, 1.2):
         r = G.walk(ci_gait, 4, controller=c, params={"m3": f * ci_gait.params["m3"]}, progress=False)
         se = G.step_errors(r, ci_gait)
@@ -113,8 +118,13 @@ def test_variational_flow_matches_the_fmu_inside_the_step(ci_gait, ctrl, maps):
     assert np.abs(P100 - J100).max() < 1e-6 * np.abs(J100).max()
 
 
-def test_measured_step_error_ratio_approaches_the_largest_multiplier(ci_gait, ctrl, maps):
-    v, _ = maps
+def test_measured_step_error_ratio_approaches_the_largest_multiplier(ci_gait, default_ctrl):
+    """With the default weights the largest multiplier (~0.018, real) stands clear of the next
+    (~1e-4), so the measured ratio converges to it within a few steps (the moderate weights' phase
+    law has a complex pair on top, whose ratio does not converge)."""
+    ctrl = default_ctrl
+    v = orbit.step_map(ci_gait, ctrl)
+    assert abs(v.multipliers[0].imag) < 1e-12 and abs(v.multipliers[1]) < 0.1 * abs(v.multipliers[0])
     X0, Xd0, _ = orbit.fixed_point(ci_gait, ctrl.law, dt=ctrl.dt)
     w = orbit.Walker(ci_gait, dt=ctrl.dt, tolerance=1e-12)
     st = orbit._start_dict(X0, Xd0)
@@ -184,3 +194,11 @@ def test_lqr_bad_inputs(ci_gait):
         orbit.lqr(ci_gait, Q=np.full(12, np.nan))
     with pytest.raises(ValueError, match="R must be positive definite|R must be finite|positive definite"):
         orbit.lqr(ci_gait, R=-1.0)
+    with pytest.raises(ValueError, match="index = 'clock'"):
+        orbit.lqr(ci_gait, index="clock")
+    with pytest.raises(ValueError, match=r"cop_margin = 1.5"):
+        orbit.lqr(ci_gait, cop_margin=1.5)
+    with pytest.raises(ValueError, match=r"scales\['bogus'\]"):
+        orbit.lqr(ci_gait, scales={"bogus": 1.0})
+    with pytest.raises(ValueError, match=r"scales\['rate'\] = -0.1"):
+        orbit.lqr(ci_gait, scales={"rate": -0.1})

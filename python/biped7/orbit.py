@@ -426,15 +426,70 @@ class FeedforwardLaw:
         return self.uff[min(j, len(self.uff) - 1)]
 
 
+def _stance_ankle(u, kinds, ankle, j):
+    """The stance ankle's torque u[0] kept where the flat stance foot can take it: with the foot not
+    flat (on its heel or toe, or bounced off at a landing) the ankle is left free (0 N.m: the body's
+    weight rolls the foot back flat; the gains, designed for the flat foot, would otherwise drive
+    the foot itself and blow up); flat, u[0] clipped to ``ankle[j]`` = (lo, hi) N.m, the range that
+    keeps the centre of pressure on the sole (:func:`ankle_limits`)."""
+    if kinds[0] != 1:
+        u[0] = 0.0
+    elif ankle is not None:
+        lo, hi = ankle[j if j < len(ankle) else -1]
+        if u[0] < lo:
+            u[0] = lo
+        elif u[0] > hi:
+            u[0] = hi
+    return u
+
+
+def ankle_limits(gait, s, margin=0.8):
+    """(lo, hi) (len(s) x 2, N.m): the stance ankle torques that put the centre of pressure of the
+    flat stance foot at ``margin`` of its sole behind / ahead of the ankle (heel lp behind, toe
+    Lp - lp ahead), at the design's states and other torques at the phases s. The ground reaction
+    (Fx, Fz, My about the ankle) is affine in the ankle torque (the C core's constrained forward
+    dynamics at the torque and one N.m more), and the centre of pressure x_CoP = (My - hp Fx) / Fz
+    (the FMU's xCoPL) is solved for the edge. Where the design has no load on the foot (Fz <= 0,
+    past the schedule's end) the design's own torque +- 1 N.m."""
+    if not 0 < margin <= 1:
+        raise ValueError(f"margin = {margin}: the fraction of the sole the centre of pressure may use, in (0, 1]")
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    _, X, Xd, _, Gm, _ = gait.sample(s=s)
+    p = gait.params
+    core = _core.Core(gait.knee, {k: v for k, v in p.items() if k in _core.PARAM_NAMES})
+    hp = float(p["hp"])
+    edges = (-margin * float(p["lp"]), margin * (float(p["Lp"]) - float(p["lp"])))
+    out = np.column_stack([Gm[:, 0] - 1.0, Gm[:, 0] + 1.0])
+    e1 = np.zeros(6)
+    e1[0] = 1.0
+    for k in range(len(s)):
+        try:
+            F0 = core.forward_dynamics(X[k], Xd[k], Gm[k], "flat", "none")[1]
+            F1 = core.forward_dynamics(X[k], Xd[k], Gm[k] + e1, "flat", "none")[1]
+        except _core.CoreError:
+            continue
+        if F0[1] <= 0:
+            continue
+        dF = F1[:3] - F0[:3]
+        for side, xe in enumerate(edges):
+            # (My0 + a dMy) - hp (Fx0 + a dFx) = xe (Fz0 + a dFz)
+            den = dF[2] - hp * dF[0] - xe * dF[1]
+            if abs(den) > 1e-12:
+                out[k, side] = Gm[k, 0] + (xe * F0[1] - F0[2] + hp * F0[0]) / den
+    out.sort(axis=1)
+    return out
+
+
 class GainScheduleLaw:
     """u_j = u_ff[j] - K[j] (z - z_ref[j]) with z = (p, p') of the stance frame: a time-varying
     linear law over precomputed buffers (one gather, one 6 x 12 product per sample; past the end of
     the schedule, a late touchdown, the last entry is held)."""
 
-    def __init__(self, uff, zref, K, dt):
+    def __init__(self, uff, zref, K, dt, ankle=None):
         self.uff, self.zref, self.K, self.dt = np.asarray(uff), np.asarray(zref), np.asarray(K), float(dt)
         self.n = len(self.uff)
         self._z = np.empty(12)
+        self.ankle = None if ankle is None else [tuple(map(float, a)) for a in np.asarray(ankle)[:self.n]]
 
     def __call__(self, j, X, Xd, kinds):
         jj = j if j < self.n else self.n - 1
@@ -442,11 +497,154 @@ class GainScheduleLaw:
         z[:6] = X[1:7]
         z[6:] = Xd[1:7]
         z -= self.zref[jj]
-        return self.uff[jj] - self.K[jj] @ z
+        u = self.uff[jj] - self.K[jj] @ z
+        return _stance_ankle(u, kinds, self.ankle, jj)
 
     def gain(self, j, z=None):
         """d Gamma / d z at sample j (6 x 12)."""
         return -self.K[min(j, self.n - 1)]
+
+
+class PhaseScheduleLaw:
+    """u = u_ff(s) - K(s) (z - z_ref(s)) with the schedule's index s (fractional, in samples) read
+    from the state, not from the clock: s is where the design's phase theta_ref reaches the
+    measured theta = c . p (:func:`phase_vector`: the hip's horizontal position over the stance
+    ankle, monotone over a step). A push that speeds the body up or slows it down moves it along
+    the schedule, so the swing leg stays synchronised with the stance leg and lands where designed
+    (the orbital / transverse idea of Shiriaev and Manchester); only deviations transverse to the
+    orbit are fed back (the design: :func:`lqr` with ``index='phase'``).
+
+    The schedule (nodes at the samples j dt, as in :class:`GainScheduleLaw`) is interpolated by
+    cubic splines in s (C2, so the law is smooth on the orbit, which sits on the nodes, and whole
+    steps can be differenced); theta_ref's spline is inverted by Newton from the linear guess. Per
+    sample: a bisection in a list, a few float operations, one 4 x 90 product and one 6 x 12 one.
+    Past the ends of the schedule (the state behind its start, or a late touchdown past its end)
+    the end entries are held. The stance ankle as in :class:`GainScheduleLaw` (``ankle``)."""
+
+    def __init__(self, uff, zref, K, dt, c, ankle=None):
+        import bisect
+        from scipy.interpolate import CubicSpline
+        uff, zref, K = np.asarray(uff, dtype=float), np.asarray(zref, dtype=float), np.asarray(K, dtype=float)
+        self.c = np.asarray(c, dtype=float)
+        self.dt = float(dt)
+        theta = zref[:, :6] @ self.c
+        bad = np.where(np.diff(theta) <= 0)[0]
+        n = int(bad[0]) + 1 if len(bad) else len(theta)
+        if n < 4:
+            raise ValueError("PhaseScheduleLaw: the phase c . p of the design is not increasing over its first "
+                             f"samples (theta_ref = {theta[:4]}): choose another phase vector")
+        self.n = n
+        self.uff, self.zref, self.K = uff[:n], zref[:n], K[:n]
+        tab = np.hstack([uff[:n], zref[:n], K[:n].reshape(n, 72)])
+        knots = np.arange(n, dtype=float)
+        # per segment i (s in [i, i + 1], u = s - i): value = [u^3, u^2, u, 1] @ coef[i]
+        self._coef = np.ascontiguousarray(CubicSpline(knots, tab, axis=0).c.transpose(1, 0, 2))
+        self._tc = [tuple(map(float, r)) for r in CubicSpline(knots, theta[:n]).c.T]
+        self.theta = theta[:n]
+        self._thl = list(map(float, theta[:n]))
+        self._bisect = bisect.bisect_right
+        self._z = np.empty(12)
+        self._w = np.empty(4)
+        self._w[3] = 1.0
+        self._cl = list(map(float, self.c))
+        self.ankle = None if ankle is None else [tuple(map(float, a)) for a in np.asarray(ankle)[:n]]
+
+    def index(self, theta):
+        """The fractional sample index s (-1 .. n-1, clamped) at which the design's phase is theta."""
+        i = self._bisect(self._thl, theta) - 1
+        if i >= self.n - 1:
+            return float(self.n - 1)
+        # behind the first node (a section state a little behind the design's: the orbit's own start
+        # sits there) the first segment's cubic is extrapolated, down to one sample, so the law
+        # stays smooth at the section
+        i = max(i, 0)
+        c3, c2, c1, c0 = self._tc[i]
+        u = (theta - self._thl[i]) / (self._thl[i + 1] - self._thl[i])
+        if u < -1.0:
+            return -1.0
+        for _ in range(3):
+            u -= (c0 - theta + u * (c1 + u * (c2 + u * c3))) / (c1 + u * (2 * c2 + 3 * u * c3))
+        return i + min(1.0, max(-1.0 if i == 0 else 0.0, u))
+
+    def entry(self, s):
+        """(u_ff, z_ref, K) of the schedule at the fractional index s."""
+        i = min(int(s), self.n - 2) if s > 0 else 0
+        u = s - i
+        w = self._w
+        w[2] = u
+        w[1] = u * u
+        w[0] = u * u * u
+        a = w @ self._coef[i]
+        return a[:6], a[6:18], a[18:].reshape(6, 12)
+
+    def __call__(self, j, X, Xd, kinds):
+        z = self._z
+        z[:6] = X[1:7]
+        z[6:] = Xd[1:7]
+        c = self._cl
+        theta = c[0] * z[0] + c[1] * z[1] + c[2] * z[2] + c[3] * z[3] + c[4] * z[4] + c[5] * z[5]
+        sidx = self.index(theta)
+        uff, zref, K = self.entry(sidx)
+        u = uff - K @ (z - zref)
+        return _stance_ankle(u, kinds, self.ankle, int(sidx + 0.5) if sidx > 0 else 0)
+
+    def jacobian(self, X, Xd, kinds=(1, 0)):
+        """d Gamma / d z (6 x 12) of the law at the state (X, X') of the stance frame, exact:
+        -K(s) + (u_ff'(s) + K(s) z_ref'(s) - K'(s) (z - z_ref(s))) c~^T / theta_ref'(s), with s the
+        state's index (primes: d/ds of the splines); held ends: -K; the stance ankle's row 0 where
+        :func:`_stance_ankle` holds or clips it."""
+        z = np.concatenate([np.asarray(X, dtype=float)[1:7], np.asarray(Xd, dtype=float)[1:7]])
+        theta = float(self.c @ z[:6])
+        s = self.index(theta)
+        uff, zref, K = self.entry(s)
+        out = -K.copy()
+        if -1.0 < s < self.n - 1:
+            i = min(int(s), self.n - 2) if s > 0 else 0
+            u = s - i
+            dw = np.array([3 * u * u, 2 * u, 1.0, 0.0])
+            d = dw @ self._coef[i]
+            dth = float(dw @ np.array(self._tc[i]))
+            dK = d[18:].reshape(6, 12)
+            ct = np.concatenate([self.c, np.zeros(6)])
+            out += np.outer(d[:6] + K @ d[6:18] - dK @ (z - zref), ct) / dth
+        u0 = (uff - K @ (z - zref))[0]
+        if kinds[0] != 1:
+            out[0] = 0.0
+        elif self.ankle is not None:
+            lo, hi = self.ankle[min(int(s + 0.5), len(self.ankle) - 1) if s > 0 else 0]
+            if not lo <= u0 <= hi:
+                out[0] = 0.0
+        return out
+
+    def _slope(self, j):
+        """d(table)/ds and d(theta_ref)/ds at node j (the splines' derivatives)."""
+        if j < self.n - 1:
+            return self._coef[j, 2], self._tc[j][2]
+        c = self._coef[-1]
+        t = self._tc[-1]
+        return 3 * c[0] + 2 * c[1] + c[2], 3 * t[0] + 2 * t[1] + t[2]
+
+    def gain(self, j):
+        """d Gamma / d z (6 x 12) on the orbit at node j: -K_j (I - z_ref' c~^T / theta') + u_ff' c~^T /
+        theta' (primes: the splines' derivatives per sample at the node)."""
+        j = min(max(int(j), 0), self.n - 1)
+        d, dth = self._slope(j)
+        ct = np.concatenate([self.c, np.zeros(6)])
+        K = self.K[j]
+        Pi = np.eye(12) - np.outer(d[6:18], ct) / dth
+        return -K @ Pi + np.outer(d[:6], ct) / dth
+
+
+def phase_vector(gait, s=0.5):
+    """c (6): the gradient of the hip's horizontal position over the stance ankle (m) w.r.t. p =
+    q1..q6 on the flat stance, at the design's phase s (the stance leg's geometry: for the CK
+    knee ~(l1, l2, 0, 0, 0, 0) at small angles). theta = c . p is the phase of
+    :class:`PhaseScheduleLaw`; its rate along the design is about the walking speed."""
+    core = _core.Core(gait.knee, {k: v for k, v in gait.params.items() if k in _core.PARAM_NAMES})
+    X = gait.sample(s=[s])[1][0].copy()
+    X[0] = 0.0
+    A, _, _ = core.contact_rows("left", "flat", X)
+    return -A[0, 1:7]
 
 
 def law_gain(law, j, X, Xd, N, M, h=1e-6):
@@ -456,6 +654,8 @@ def law_gain(law, j, X, Xd, N, M, h=1e-6):
     M dp)."""
     if isinstance(law, GainScheduleLaw):
         return law.gain(j)
+    if isinstance(law, PhaseScheduleLaw):
+        return law.jacobian(X, Xd)
     if isinstance(law, FeedforwardLaw):
         return np.zeros((6, 12))
     out = np.zeros((6, 12))
@@ -1076,19 +1276,22 @@ def _rk4(Y, A0, A1, A2, B0, B1, B2, h):
 
 # ---- periodic LQR along the orbit ----------------------------------------------------------------
 
-#: default weights of :func:`lqr` (Bryson's rule): deviations of 1 mrad per coordinate p, 0.03 rad/s per
-#: rate, torques of 10 N.m (the stance ankle 5 N.m: it moves the centre of pressure). Stiff enough
-#: that the swing foot still lands flat with the trunk mass 20 % off the model (softer weights,
-#: e.g. 0.01 rad / 0.1 rad/s, give multipliers ~0.02-0.04 but the landing fails with that model error)
-LQR_SCALES = {"angle": 0.001, "rate": 0.03, "torque": 10.0, "ankle_torque": 5.0}
+#: default weights of :func:`lqr` (Bryson's rule): deviations of 3 mrad per coordinate p, 0.15 rad/s per
+#: rate, torques of 10 N.m (the stance ankle 5 N.m: it moves the centre of pressure). Chosen by
+#: measurement (examples/walk_orbit.py's push bisection on the CI gaits, CK and RK at 0.3-0.5 m/s):
+#: the earlier 1 mrad / 0.03 rad/s answered a 0.5 rad/s trunk push with ~100 N.m at the stance ankle
+#: and hips and tipped the stance foot; 10 mrad / 0.1 rad/s lose forward pushes at RK 0.5 m/s
+LQR_SCALES = {"angle": 0.003, "rate": 0.15, "torque": 10.0, "ankle_torque": 5.0}
 
 
 class OrbitLQR:
     """A periodic LQR along the gait, for ``walk(gait, steps, controller=...)`` (from :func:`lqr`).
 
-    The law at sample j of a step (time j dt after its section): Gamma = u_ff[j] - K[j] (z - z_ref[j])
-    with z = (p, p') of the stance frame (:class:`GainScheduleLaw`; the last entry held past the
-    schedule's end, a late touchdown).
+    The law: Gamma = u_ff[s] - K[s] (z - z_ref[s]) with z = (p, p') of the stance frame and s the
+    schedule's index: read from the state's phase (``index == 'phase'``, :class:`PhaseScheduleLaw`,
+    the default) or the sample j of the step, time j dt after its section (``'time'``,
+    :class:`GainScheduleLaw`); the end entries held past the schedule's end (a late touchdown).
+    The stance ankle's torque kept where the flat foot can take it (:func:`_stance_ankle`).
 
     Attributes
     ----------
@@ -1116,8 +1319,14 @@ class OrbitLQR:
     def spectral_radius(self):
         return float(np.abs(self.multipliers[0]))
 
+    @property
+    def index(self):
+        """'phase' or 'time': how the law reads its schedule."""
+        return self.model.get("index", "time")
+
     def __repr__(self):
-        return (f"OrbitLQR({self.gait.knee} {self.gait.speed:g} m/s, dt = {self.dt:g} s, {len(self.K)} samples, "
+        return (f"OrbitLQR({self.gait.knee} {self.gait.speed:g} m/s, indexed by {self.index}, dt = {self.dt:g} s, "
+                f"{len(self.K)} samples, "
                 f"largest closed-loop multiplier {self.spectral_radius:.3g})")
 
 
@@ -1167,7 +1376,8 @@ def sampled_model(gait, dt, *, fmu=None, params=None, m=1, s_max=1.3):
             "zref": zref, "uff": uff, "uff_intervals": uff_int, "n": len(ends)}
 
 
-def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200):
+def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200,
+        index="phase", cop_margin=0.95, scales=None):
     """A periodic LQR along the gait's orbit, designed with python-control on the sampled linear
     model along the orbit (:func:`sampled_model`), for ``walk(gait, steps, controller=...)``.
 
@@ -1176,11 +1386,20 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
     z_0(next step) = S z_n. Why this design: the FMU takes torques held over each communication
     step, so a law designed on the sampled model is exact for what the FMU does (a continuous
     design sampled at 5 ms would not be), and the periodic Riccati equation of the sampled system
-    gives the optimal time-varying gains through the impact in one backward sweep. The periodic
-    solution at the section, P0, is the stabilising solution of the DARE of the step map lifted over
-    one step (state z_0, inputs all the u_j of the step, the stage costs folded in as state, cross and
-    input weights): ``control.dlqr`` solves it; one backward Riccati sweep from S^T P0 S then gives
-    every K_j (and returns P0 again: checked, ``tol``).
+    gives the optimal time-varying gains through the impact in one backward sweep, repeated until
+    the solution at the section, P0, is periodic (``tol``); python-control holds the closed-loop
+    step map (``model['lifted']``).
+
+    **Indexed by phase (default) or by time.** ``index='phase'``: the transverse (orbital) LQR. The
+    schedule is read at the state's phase theta = c . p (:func:`phase_vector`, the hip's horizontal
+    position over the stance ankle), not at the clock (:class:`PhaseScheduleLaw`); the design is
+    the same Riccati recursion on the transverse linearisation: the deviation after each interval
+    projected along the orbit's flow f_j onto the phase's hyperplane, Pi_j = I - f_j c~^T / (c~^T f_j)
+    (Phi_j -> Pi_{j+1} Phi_j, Psi_j -> Pi_{j+1} Psi_j, S -> Pi_0 S): a shift along the orbit, which
+    the phase-indexed schedule absorbs, is neither weighted nor fed back. After a push the swing leg
+    stays synchronised with the stance leg and lands where designed. ``index='time'``: the gains
+    K_j applied at sample j of the step (:class:`GainScheduleLaw`, the law before issue 17's push
+    study). The multipliers are those of the design model closed with the law's own derivative.
 
     Parameters
     ----------
@@ -1193,6 +1412,15 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         Sample period (s): the communication step the controller walks with.
     piece : 'heel', 'toe' or 'mean'
         Which saltation of the landing the design uses (the map is piecewise smooth there).
+    index : 'phase' or 'time'
+        How the walking law reads its schedule (above).
+    cop_margin : float in (0, 1] or None
+        The stance ankle's torque is clipped to keep the centre of pressure on this fraction of the
+        sole (:func:`ankle_limits`; None: no clip). With the stance foot not flat the ankle is left
+        free (0 N.m) by both laws.
+    scales : dict, optional
+        Overrides of ``LQR_SCALES`` for the default Q and R (Bryson's rule): 'angle' (rad), 'rate'
+        (rad/s), 'torque', 'ankle_torque' (N.m).
 
     Returns
     -------
@@ -1205,7 +1433,21 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         raise ValueError(f"dt = {dt}: must be in [1e-4, 0.05] s")
     if piece not in ("heel", "toe", "mean"):
         raise ValueError(f"piece = {piece!r}: must be 'heel', 'toe' or 'mean'")
-    sc = LQR_SCALES
+    if scales is not None:
+        if not isinstance(scales, dict):
+            raise ValueError(f"scales = {scales!r}: must be a dict, keys among {', '.join(LQR_SCALES)}")
+        for k, v in scales.items():
+            if k not in LQR_SCALES:
+                raise ValueError(f"scales[{k!r}]: unknown; the scales are {', '.join(LQR_SCALES)}")
+            v = _check.finite(v, f"scales[{k!r}]")
+            if not v > 0:
+                raise ValueError(f"scales[{k!r}] = {v}: must be > 0")
+    if cop_margin is not None:
+        cop_margin = _check.finite(cop_margin, "cop_margin")
+        if not 0 < cop_margin <= 1:
+            raise ValueError(f"cop_margin = {cop_margin}: the fraction of the sole the centre of pressure may use, "
+                             "in (0, 1] (or None)")
+    sc = dict(LQR_SCALES, **(scales or {}))
     if Q is None:
         Qm = np.diag([1 / sc["angle"] ** 2] * 6 + [1 / sc["rate"] ** 2] * 6)
     else:
@@ -1222,11 +1464,67 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
             raise ValueError(f"R must be finite, a scalar or of shape (6,) or (6, 6), got {np.shape(R)}")
     if np.any(np.linalg.eigvalsh((Qm + Qm.T) / 2) < -1e-12) or np.any(np.linalg.eigvalsh((Rm + Rm.T) / 2) <= 0):
         raise ValueError("Q must be positive semi-definite and R positive definite")
+    if index not in ("phase", "time"):
+        raise ValueError(f"index = {index!r}: must be 'phase' (the schedule read from the state's phase) or 'time'")
     mdl = sampled_model(gait, dt, fmu=fmu, params=params)
     Phi, Psi, hs, n = mdl["Phi"], mdl["Psi"], mdl["h"], mdl["n"]
     S = (mdl["S"]["heel"] + mdl["S"]["toe"]) / 2 if piece == "mean" else mdl["S"][piece]
-    # the periodic Riccati equation: backward sweeps over the step, closed through the landing
-    # (P at the end of the step = S^T P0 S), repeated until P0 is periodic
+    c = None
+    if index == "phase":
+        # the transverse linearisation: at each node the deviation is projected along the orbit's
+        # flow onto the hyperplane of the node's phase (c~ . dz = 0); a shift along the orbit is
+        # what the phase-indexed schedule absorbs, so only the transverse part is weighted and fed back
+        c = phase_vector(gait)
+        ct = np.concatenate([c, np.zeros(6)])
+        tn = np.concatenate([np.arange(n) * dt, [gait.period]])
+        pd, dpd, ddpd = gait.reference(tn / gait.period)
+        flows = np.hstack([dpd, ddpd])
+        Pis = np.array([np.eye(12) - np.outer(f, ct) / (ct @ f) for f in flows])
+        Phi_d = np.einsum("jab,jbc->jac", Pis[1:], Phi)
+        Psi_d = np.einsum("jab,jbc->jac", Pis[1:], Psi)
+        S_d = Pis[0] @ S
+        mdl["projections"] = Pis
+    else:
+        Phi_d, Psi_d, S_d = Phi, Psi, S
+    K, P0, period = _periodic_riccati(Phi_d, Psi_d, S_d, hs, Qm, Rm, tol, max_periods)
+    n_ext = len(mdl["uff"])
+    K_ext = np.concatenate([K, np.repeat(K[-1:], n_ext - n, axis=0)])
+    uff = mdl["uff"].copy()
+    uff[n - 1] = mdl["uff_intervals"][n - 1]
+    ankle = None
+    if cop_margin is not None:
+        # the range at each node (the design's ground reaction there), widened where needed to hold the
+        # design's own torque with 1 N.m to spare (a design whose centre of pressure passes the margin
+        # is walked as designed: the clip is for pushes, not for the orbit)
+        ankle = ankle_limits(gait, np.arange(n_ext) * dt / gait.period, cop_margin)
+        ankle[:, 0] = np.minimum(ankle[:, 0], uff[:, 0] - 1.0)
+        ankle[:, 1] = np.maximum(ankle[:, 1], uff[:, 0] + 1.0)
+    mdl["ankle_limits"] = ankle
+    if index == "phase":
+        law = PhaseScheduleLaw(uff, mdl["zref"], K_ext, dt, c, ankle)
+        gains = [law.gain(j) for j in range(n)]
+    else:
+        law = GainScheduleLaw(uff, mdl["zref"], K_ext, dt, ankle)
+        gains = [-K[j] for j in range(n)]
+    # the closed loop of the design model with the law's own derivative (for the phase-indexed law:
+    # -K_j on the transverse part plus the schedule's slope along the phase), lifted over one step;
+    # python-control holds it as a discrete-time system with the step as its sample time
+    Jcl = np.eye(12)
+    for j in range(n):
+        Jcl = (Phi[j] + Psi[j] @ gains[j]) @ Jcl
+    Jcl = S @ Jcl
+    mdl["riccati_periods"] = period
+    mdl["lifted"] = control.ss(Jcl, np.zeros((12, 1)), np.eye(12), np.zeros((12, 1)), dt=gait.period)
+    mdl["J_closed"] = Jcl
+    mdl["index"] = index
+    return OrbitLQR(gait, law, K_ext, uff, mdl["zref"], dt, multipliers(Jcl), P0, Qm, Rm, mdl)
+
+
+def _periodic_riccati(Phi, Psi, S, hs, Qm, Rm, tol, max_periods):
+    """The periodic Riccati equation of z_{j+1} = Phi_j z_j + Psi_j u_j closed by z_0 = S z_n, stage
+    cost h_j (z^T Q z + u^T R u): backward sweeps over the step, closed through the landing (P at
+    the end of the step = S^T P0 S), repeated until P0 is periodic. (K (n, 6, 12), P0, sweeps)."""
+    n = len(Phi)
     P0 = np.zeros((12, 12))
     K = np.zeros((n, 6, 12))
     err = np.inf
@@ -1242,22 +1540,6 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         err = np.abs(P - P0).max() / max(1e-300, np.abs(P).max())
         P0 = P
         if err < tol:
-            break
-    else:
-        raise RuntimeError(f"lqr: the periodic Riccati recursion did not converge in {max_periods} periods "
-                           f"(last relative change {err:.2g}): the orbit may not be stabilisable with these weights")
-    # python-control's check of the result: the lifted step map's closed loop, as a discrete-time
-    # state-space system over one step, must be stable
-    Jcl = np.eye(12)
-    for j in range(n):
-        Jcl = (Phi[j] - Psi[j] @ K[j]) @ Jcl
-    Jcl = S @ Jcl
-    n_ext = len(mdl["uff"])
-    K_ext = np.concatenate([K, np.repeat(K[-1:], n_ext - n, axis=0)])
-    uff = mdl["uff"].copy()
-    uff[n - 1] = mdl["uff_intervals"][n - 1]
-    law = GainScheduleLaw(uff, mdl["zref"], K_ext, dt)
-    mdl["riccati_periods"] = period + 1
-    mdl["lifted"] = control.ss(Jcl, np.zeros((12, 1)), np.eye(12), np.zeros((12, 1)), dt=gait.period)
-    mdl["J_closed"] = Jcl
-    return OrbitLQR(gait, law, K_ext, uff, mdl["zref"], dt, multipliers(Jcl), P0, Qm, Rm, mdl)
+            return K, P0, period + 1
+    raise RuntimeError(f"lqr: the periodic Riccati recursion did not converge in {max_periods} periods "
+                       f"(last relative change {err:.2g}): the orbit may not be stabilisable with these weights")
