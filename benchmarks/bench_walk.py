@@ -13,7 +13,8 @@ CI size unless --gait-dir holds them):
   against the orbit (the converged section state), over steps 10..1000, and the largest change
   of z between consecutive steps; no fall, every landing flat, xH at the end (~300 m);
 - the controller's own work per sample (the law called on recorded states, us), against the
-  FMU's fmi2DoStep per sample measured in the walk;
+  FMU's fmi2DoStep per sample measured in the walk, and the time-indexed law's (orbit.lqr(index=
+  "time")) beside the default phase-indexed one;
 - the peer: the computed-torque controller (1 ms samples, its law in Python) for 5 steps.
 
 Under load (other jobs on the machine) the wall times are not the program's: the CPU time of the
@@ -91,10 +92,17 @@ def bench_knee(knee, speed, steps, gait_dir):
     for j in range(n):
         c.law(j % 140, X, Xd, (1, 0))
     law_us = (time.perf_counter() - a) / n * 1e6
+    # the peer law: the same design indexed by time (a gather and a product)
+    lt = orbit.lqr(g, index="time").law
+    a = time.perf_counter()
+    for j in range(n):
+        lt(j % 140, X, Xd, (1, 0))
+    law_time_us = (time.perf_counter() - a) / n * 1e6
     landings = {tuple(x) for x in w.landings}
     return dict(knee=knee, speed=speed, steps=len(zs), walked=w.t, wall=wall, cpu=cpu, rt=w.t / wall,
                 rt_cpu=w.t / cpu, design=t_design, mult=abs(c.multipliers[0]), err=err.max(), dz=dz,
-                xH=float(xs[-1]), mem=mem, law_us=law_us, fmu_us=fmu_time[0] / n_samples * 1e6,
+                xH=float(xs[-1]), mem=mem, law_us=law_us, law_time_us=law_time_us,
+                fmu_us=fmu_time[0] / n_samples * 1e6,
                 loop_us=(wall - fmu_time[0]) / n_samples * 1e6, landings=landings, gait=g, ctrl=c)
 
 
@@ -122,14 +130,14 @@ def main():
               f"step error <= {b['err']:.2g} (largest change {b['dz']:.2g}), landings {b['landings']}", flush=True)
     print()
     print("| knee | steps | walked (s) | wall (s) | x real time | CPU x real time | computed torque, 1 ms "
-          "(x real time) | law per sample (us) | fmi2DoStep per sample "
+          "(x real time) | law per sample (us) | time-indexed law (us) | fmi2DoStep per sample "
           "(us) | rest of the loop (us) | RSS after 100 / all steps (MB) | xH end (m) | section error (rad, rad/s) "
           "| largest multiplier (design) |")
-    print("|" + "---|" * 14)
+    print("|" + "---|" * 15)
     for b in rows:
         m = b["mem"]
         print(f"| {b['knee']} | {b['steps']} | {b['walked']:.1f} | {b['wall']:.1f} | {b['rt']:.1f} | {b['rt_cpu']:.1f} | "
-              f"{b['peer_ct']:.2f} | {b['law_us']:.1f} | {b['fmu_us']:.0f} | {b['loop_us']:.0f} | "
+              f"{b['peer_ct']:.2f} | {b['law_us']:.1f} | {b['law_time_us']:.1f} | {b['fmu_us']:.0f} | {b['loop_us']:.0f} | "
               f"{m.get(100, float('nan')):.0f} / {m.get(b['steps'], float('nan')):.0f} | {b['xH']:.0f} | {b['err']:.1e} | "
               f"{b['mult']:.2g} |")
     print(f"\nmax RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")

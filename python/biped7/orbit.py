@@ -290,7 +290,7 @@ class Walker:
                 t_again = self._touchdown_time(mark, foot)
                 if t_again is not None:
                     t_td = t_again          # the time the FMU located in the step it kept
-                self._land_flat(swing, G)
+                self._land_flat(swing, G, getattr(law, "land_hold", 0.05))
                 self.landings.append(self._landing_corners(mark, foot))
                 X, Xd, modes, r, b, i = read()
                 n_events = int(i[ic])
@@ -321,9 +321,12 @@ class Walker:
     def _land_flat(self, swing, G, limit=0.05):
         """After the first corner of the landing foot touched: step on with the same torques until
         its second corner touches too, to just after that (the foot flat: the section), for at most
-        ``limit`` s (then the new step begins on that corner). The laws are designed for the flat
-        stance; starting them on a foot still rolling down is worse than holding the torques for
-        the few milliseconds of the roll."""
+        ``limit`` s (then the new step begins on that corner; the law's ``land_hold``, default 50 ms,
+        at least one sample). The computed-torque law is designed for the flat stance and starting
+        it on a foot still rolling down is worse than holding the torques for the few milliseconds
+        of the roll; the LQR's laws leave a stance ankle on one corner free and start at once (held
+        torques over a slow roll, a heel landing with the trunk 20 % heavier, drop the rear foot
+        back onto the ground)."""
         inst = self.inst
         t_start = self.t
         for _ in range(int(limit / self.dt) + 1):
@@ -485,6 +488,11 @@ class GainScheduleLaw:
     linear law over precomputed buffers (one gather, one 6 x 12 product per sample; past the end of
     the schedule, a late touchdown, the last entry is held)."""
 
+    #: s: how long :class:`Walker` holds the last torques after the landing foot's first corner
+    #: touched, waiting for the second (the law runs from the next sample on: with the stance foot
+    #: on one corner it leaves the ankle free, :func:`_stance_ankle`)
+    land_hold = 0.0
+
     def __init__(self, uff, zref, K, dt, ankle=None):
         self.uff, self.zref, self.K, self.dt = np.asarray(uff), np.asarray(zref), np.asarray(K), float(dt)
         self.n = len(self.uff)
@@ -520,6 +528,8 @@ class PhaseScheduleLaw:
     sample: a bisection in a list, a few float operations, one 4 x 90 product and one 6 x 12 one.
     Past the ends of the schedule (the state behind its start, or a late touchdown past its end)
     the end entries are held. The stance ankle as in :class:`GainScheduleLaw` (``ankle``)."""
+
+    land_hold = 0.0      # as GainScheduleLaw's
 
     def __init__(self, uff, zref, K, dt, c, ankle=None):
         import bisect
