@@ -23,7 +23,8 @@ forced by that offset at every step).
   torques held over dt), the model is linearised at every recorded state with the torque held
   there (:func:`biped7.linearize_trajectory`: the FMU's exact directional derivatives), the
   variational equation is integrated with m RK4 steps per sample interval (the feedback closed
-  with the law's own derivative at each sample: -K_j for the LQR) up to just before the landing;
+  with the law's own derivative at each sample: -K_j for the time-indexed LQR, the exact
+  ``jacobian`` of the phase-indexed one at the walked state) up to just before the landing;
   the landing (:class:`LandingChain`: microseconds, a sequence of events) is differentiated
   through the C core's own event resolution (``b7_contact_resolve``, which the FMU runs: the
   frictional impact, the Zeno rule, the mode selection, the projection), the event times located
