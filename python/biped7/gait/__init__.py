@@ -57,7 +57,7 @@ met); a request that cannot be met raises :class:`GaitInfeasible` naming the vio
 what to relax. Solver (default ``method='ipopt'``, :mod:`.transcription`): the coordinates as B-splines
 on a mesh of the phase, IPOPT with exact first derivatives from the C core; the Bezier family above
 with SLSQP (finite differences) is ``method='slsqp-bezier'``, the paper's simplex (Nelder-Mead) with
-penalty functions ``method='nelder-mead'``. :func:`library`: the gaits of many speeds by continuation.
+penalty functions ``method='nelder-mead'``. :func:`library`: the gaits of many speeds by continuation (:func:`libraries`: several knees at once).
 
 **Layout of the package** (one concern a module): :mod:`.common` (coordinates, limits, relabelling,
 Bezier basis, :class:`GaitInfeasible`), :mod:`.transcription` (the B-spline transcription and IPOPT), :mod:`.dynamics` (the C core's inverse dynamics and contact rows
@@ -68,11 +68,11 @@ with pre-allocated buffers; :func:`consistent_impact`), :mod:`.problem` (unknown
 from .common import COORDS, DEFAULT_LIMITS, PERIODIC_TOL, GaitInfeasible, bernstein, relabel
 from .control import GaitController
 from .dynamics import consistent_impact
-from .library import fastest, library
+from .library import fastest, libraries, library
 from .result import FORMAT_VERSION, Gait, load
 from .solve import optimize
 from .walking import step_errors, tracking_errors, walk
 
-__all__ = ["optimize", "library", "fastest", "walk", "Gait", "GaitInfeasible", "GaitController", "consistent_impact", "relabel",
+__all__ = ["optimize", "library", "libraries", "fastest", "walk", "Gait", "GaitInfeasible", "GaitController", "consistent_impact", "relabel",
            "bernstein", "load", "step_errors", "tracking_errors", "DEFAULT_LIMITS", "COORDS", "PERIODIC_TOL",
            "FORMAT_VERSION"]

@@ -4,11 +4,14 @@ from __future__ import annotations
 import numpy as np
 
 from .common import GaitInfeasible
+from .result import Gait
 from .solve import optimize
 
 STEP = 0.05          # m/s: the default spacing of a library's speeds
 FIRST = 0.1          # m/s: the default slowest speed
 REL = 1e-6           # a gait replaces another only if cheaper by more than this (relative)
+CHANGE = 1e-3        # ... and is carried on to its neighbours only if cheaper by more than this: smaller
+                     # gains (the solver's polish, 1e-5 .. 2e-3) measured to carry nothing further
 BUMP = 1e-3          # a speed dearer than both neighbours by more than this (relative) is cold-started
 
 
@@ -21,10 +24,22 @@ def _cheaper(a, b):
     return b if b.cost < a.cost * (1 - REL) else a
 
 
-def _sweeps(out, vs, changed, moved, passes, solve):
+def _changed(old, new):
+    """Whether ``new`` (the kept one of old and new) differs enough from ``old`` to be carried on."""
+    if new is old:
+        return False
+    if old is None or isinstance(old, Exception):
+        return True
+    return new.cost < old.cost * (1 - CHANGE)
+
+
+def _sweeps(out, vs, changed, moved, passes, solve, origin):
     """Sweeps down, up, down ... over the speeds vs: each speed re-solved from a neighbour in
     ``changed`` (the previous sweep's improvements) or ``moved`` (new gaits, spread both ways), the
-    cheaper gait kept in ``out``; at most ``passes`` sweeps, ending when one improves nothing."""
+    cheaper gait kept in ``out``; at most ``passes`` sweeps, ending when one changes nothing.
+    ``origin``: speed -> (speed, gait) its kept gait was continued from; a neighbour whose gait was
+    continued from this speed's present gait is not solved back from (that echo only repeats the
+    solve: measured gains below 0.25 %, one IPOPT solve each)."""
     for k in range(passes):
         order = range(len(vs) - 1, -1, -1) if k % 2 == 0 else range(len(vs))
         step = 1 if k % 2 == 0 else -1                        # the neighbour we come from
@@ -36,10 +51,10 @@ def _sweeps(out, vs, changed, moved, passes, solve):
             src = out[vs[j]]
             if isinstance(src, Exception):
                 continue
-            g = _cheaper(out[vs[i]], solve(vs[i], src))
-            if g is not out[vs[i]]:
-                out[vs[i]] = g
-                improved.add(vs[i])
+            o = origin.get(vs[j])
+            if o is not None and o[0] == vs[i] and o[1] is out[vs[i]]:
+                continue                                      # an echo: vs[j] came from this very gait
+            _keep(out, vs[i], solve(vs[i], src), improved, origin, (vs[j], src))
         if k == 0 and moved:
             improved |= moved                                 # the next sweep carries them the other way
         changed = improved
@@ -47,7 +62,8 @@ def _sweeps(out, vs, changed, moved, passes, solve):
             break
 
 
-def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes=3, progress=True, **options):
+def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes=3, seeds=None, progress=True,
+            **options):
     """The minimum-torque gait of each walking speed, by continuation from both neighbours and an anchor.
 
     The problem has local minima, and a continuation in one direction can follow a dearer branch for
@@ -55,14 +71,17 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
 
     1. upward pass: each speed from the gait of the next slower one (the default starts if that fails);
     2. anchors: a cold :func:`optimize` (several starts, the cheapest kept) at each anchor speed, kept
-       where it is cheaper;
+       where it is cheaper; seeds (``seeds=``): each seeded speed also solved from its seed;
     3. sweeps downwards and upwards: each speed is re-solved from a neighbour whose gait changed in the
-       previous sweep, and keeps the cheaper gait; at most ``passes`` sweeps, ending when none improves;
+       previous sweep by more than 0.1 % (``CHANGE``), and keeps the cheaper gait; at most ``passes``
+       sweeps, ending when none changes so (smaller gains are kept, not carried on: measured on
+       0.1-0.6 m/s, the third sweep's gains were all below 1e-4);
     4. a speed still dearer than both neighbours (a bump in cost against speed) is cold-started too,
        and a cheaper gait found so is swept both ways as in 3.
 
-    At the end no speed's gait is dearer (by more than 1e-6 relative) than the continuation of its
-    neighbours' gaits, and each anchor speed is at least as cheap as a cold start.
+    At the end no speed's gait is dearer (by more than 0.1 %) than the continuation of its neighbours'
+    gaits, and each anchor speed is at least as cheap as a cold start. :func:`libraries` builds the
+    libraries of both knees at once (two processes).
 
     Parameters
     ----------
@@ -77,6 +96,10 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
         with a gait of the upward pass (if it found three or more); ``[]``: none.
     passes : int
         Most sweeps after the anchors (0: the upward pass only, as before).
+    seeds : dict, optional
+        speed (m/s) -> :class:`Gait` (e.g. another knee's library at the same speeds): each speed of
+        the library that has a seed is also solved from it (step 2), the cheaper gait kept. Seeds at
+        speeds not in the library, and entries that are not gaits, are ignored.
     progress : bool
         A tqdm progress bar over the solves.
     **options
@@ -90,20 +113,11 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
     """
     if "guess" in options:
         raise ValueError("guess: library() chooses each speed's start itself (continuation)")
-    if not (isinstance(passes, (int, np.integer)) and passes >= 0):
+    if not (isinstance(passes, (int, np.integer)) and not isinstance(passes, bool) and passes >= 0):
         raise ValueError(f"passes: {passes!r} is not a whole number >= 0")
+    seeds = _check_seeds(seeds)
     open_ended = speeds is None
-    if open_ended:
-        todo = list(FIRST + STEP * np.arange(200))
-    else:
-        todo = list(np.atleast_1d(np.asarray(speeds, dtype=float)))
-        if not todo:
-            raise ValueError("speeds = []: give at least one speed (m/s), or None for 0.1 m/s upwards")
-        for v in todo:
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"speeds: {v!r} is not a positive speed (m/s)")
-        todo = sorted(set(todo))
-    todo = [round(float(v), 10) for v in todo]
+    todo = _speed_list(speeds)
     if anchors is not None:
         anchors = [round(float(a), 10) for a in np.atleast_1d(np.asarray(anchors, dtype=float))]
         if not open_ended:
@@ -125,15 +139,16 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
             bar.set_postfix_str(f"{v:.2f} m/s")
         return g
 
-    out, prev = {}, None
+    out, prev, origin = {}, None, {}
     try:
         for v in todo:                                        # 1. upward pass
-            out[v] = g = solve(v, prev)
+            out[v] = g = solve(v, None if prev is None else prev[1])
+            origin[v] = prev
             if isinstance(g, GaitInfeasible):
                 if open_ended:
                     break
             else:
-                prev = g
+                prev = (v, g)
         vs = list(out)
         ok = [v for v in vs if not isinstance(out[v], Exception)]
         if anchors is None:
@@ -141,26 +156,180 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
         moved = set()
         for a in anchors:                                     # 2. cold starts at the anchors
             if a in out:
-                g = _cheaper(out[a], solve(a, None))
-                if g is not out[a]:
-                    out[a] = g
-                    moved.add(a)
-        _sweeps(out, vs, set(vs), moved, passes, solve)      # 3. (the first sweep tries every speed)
-        if passes:                                            # 4. a bump: dearer than both neighbours
-            moved = set()
-            for i in range(1, len(vs) - 1):
-                c = [getattr(out[vs[i + d]], "cost", None) for d in (-1, 0, 1)]
-                if None not in c and vs[i] not in anchors and c[1] > max(c[0], c[2]) * (1 + BUMP):
-                    g = _cheaper(out[vs[i]], solve(vs[i], None))
-                    if g is not out[vs[i]]:
-                        out[vs[i]] = g
-                        moved.add(vs[i])
-            if moved:
-                _sweeps(out, vs, set(), moved, passes, solve)
+                _keep(out, a, solve(a, None), moved, origin)
+        for v in vs:                                          # ... and the seeds
+            if v in seeds:
+                _keep(out, v, solve(v, seeds[v]), moved, origin)
+        _finish(out, vs, moved, anchors, passes, solve, True, origin)
     finally:
         if bar is not None:
             bar.close()
     return out
+
+
+def _keep(out, v, g, moved, origin, src=None):
+    """Keep the cheaper of out[v] and g (g solved from ``src`` = (speed, gait), None: a cold start or
+    a seed); a change beyond CHANGE joins ``moved`` (to be carried on)."""
+    new = _cheaper(out[v], g)
+    if _changed(out[v], new):
+        moved.add(v)
+    if new is not out[v]:
+        origin[v] = src
+    out[v] = new
+
+
+def _finish(out, vs, moved, anchors, passes, solve, first_all, origin):
+    """Steps 3 and 4 of :func:`library`: the sweeps, then the cold starts at bumps and their sweeps."""
+    _sweeps(out, vs, set(vs) if first_all else set(), moved, passes, solve, origin)
+    if passes:
+        moved = set()
+        for i in range(1, len(vs) - 1):
+            c = [getattr(out[vs[i + d]], "cost", None) for d in (-1, 0, 1)]
+            if None not in c and vs[i] not in anchors and c[1] > max(c[0], c[2]) * (1 + BUMP):
+                _keep(out, vs[i], solve(vs[i], None), moved, origin)
+        if moved:
+            _sweeps(out, vs, set(), moved, passes, solve, origin)
+
+
+def _speed_list(speeds):
+    """The sorted, rounded speeds of a request (None: 0.1 m/s upwards in steps of 0.05)."""
+    if speeds is None:
+        return [round(float(v), 10) for v in FIRST + STEP * np.arange(200)]
+    try:
+        todo = list(np.atleast_1d(np.asarray(speeds, dtype=float)))
+    except (TypeError, ValueError):
+        raise ValueError(f"speeds = {speeds!r}: must be a sequence of speeds (m/s)") from None
+    if not todo:
+        raise ValueError("speeds = []: give at least one speed (m/s), or None for 0.1 m/s upwards")
+    for v in todo:
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"speeds: {v!r} is not a positive speed (m/s)")
+    return [round(float(v), 10) for v in sorted(set(todo))]
+
+
+def _check_seeds(seeds):
+    """seeds -> dict rounded speed -> Gait (entries that are not gaits, e.g. a GaitInfeasible, dropped)."""
+    if seeds is None:
+        return {}
+    if not isinstance(seeds, dict):
+        raise ValueError(f"seeds = {type(seeds).__name__}: must be a dict speed (m/s) -> Gait, e.g. a library")
+    out = {}
+    for v, g in seeds.items():
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"seeds: key {v!r} is not a speed (m/s)") from None
+        if not (np.isfinite(x) and x > 0):
+            raise ValueError(f"seeds: key {v!r} is not a positive speed (m/s)")
+        if isinstance(g, Gait):
+            out[round(x, 10)] = g
+        elif not isinstance(g, Exception):
+            raise ValueError(f"seeds[{v!r}] = {type(g).__name__}: must be a Gait (or a GaitInfeasible, ignored)")
+    return out
+
+
+def _reseed(knee, lib, seeds, params, limits, passes, options):
+    """A finished library improved by seeds (another knee's gaits): each seeded speed solved from its
+    seed, kept where cheaper, and a change carried on by the sweeps and bump starts of :func:`library`."""
+    out = dict(lib)
+    vs = list(out)
+
+    def solve(v, guess):
+        try:
+            return optimize(knee, v, params=params, limits=limits, guess=guess, **options)
+        except GaitInfeasible as e:
+            return e
+
+    moved, origin = set(), {}
+    for v in vs:
+        if v in seeds:
+            _keep(out, v, solve(v, seeds[v]), moved, origin)
+    if moved:
+        _finish(out, vs, moved, [], passes, solve, False, origin)
+    return out
+
+
+def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anchors=None, passes=3, cross=True,
+              workers=2, progress=True, **options):
+    """The gait libraries of several knees at once: :func:`library` of each knee in its own process
+    (``workers`` at a time), then, with ``cross``, each knee's library seeded with the other knees'
+    gaits at the same speeds (``seeds=``; in parallel too), the cheaper gait kept and carried on.
+
+    Parameters
+    ----------
+    knees : sequence of 'CK' / 'RK'
+        Distinct knees (default both).
+    speeds, params, limits, anchors, passes, **options
+        As :func:`library`, the same for every knee.
+    cross : bool
+        Seed each knee's gaits with the other knees' (the motions of the two knees are alike; RK's
+        continuation can end in a dearer minimum than the one reached from CK's gait).
+    workers : int
+        Processes (>= 1; 1: everything in this process, one knee after the other).
+    progress : bool
+        A tqdm bar over the knees' libraries.
+
+    Returns
+    -------
+    dict
+        knee -> library (speed -> :class:`Gait` or :class:`GaitInfeasible`, as :func:`library`).
+    """
+    knees = list(knees) if not isinstance(knees, str) else [knees]
+    if not knees or len(set(knees)) != len(knees) or any(k not in ("CK", "RK") for k in knees):
+        raise ValueError(f"knees = {knees!r}: must be distinct 'CK' / 'RK'")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers = {workers!r}: must be an integer >= 1")
+    if "guess" in options or "seeds" in options:
+        raise ValueError("guess/seeds: libraries() chooses each speed's start itself")
+    _speed_list(speeds)                                       # bad speeds fail here, before any process starts
+    kw = dict(params=params, limits=limits, anchors=anchors, passes=passes, progress=False, **options)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(knees) * (2 if cross and len(knees) > 1 else 1), desc="gait libraries", unit="library")
+
+    def others(libs, k):
+        seeds = {}
+        for o in knees:
+            if o != k:
+                for v, g in libs[o].items():
+                    if isinstance(g, Gait) and (v not in seeds or g.cost < seeds[v].cost):
+                        seeds[v] = g
+        return seeds
+
+    try:
+        if workers == 1 or len(knees) == 1:
+            libs = {}
+            for k in knees:
+                libs[k] = library(k, speeds, **kw)
+                if bar is not None:
+                    bar.update(1)
+            if cross and len(knees) > 1:
+                libs = {k: _reseed(k, libs[k], others(libs, k), params, limits, passes, options) for k in knees}
+                if bar is not None:
+                    bar.update(len(knees))
+            return libs
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+        # spawn: a fresh interpreter per worker (no fork of this process's threads, FMU or open files)
+        with ProcessPoolExecutor(max_workers=min(workers, len(knees)), mp_context=mp.get_context("spawn")) as ex:
+            fut = {k: ex.submit(library, k, speeds, **kw) for k in knees}
+            libs = {}
+            for k in knees:
+                libs[k] = fut[k].result()
+                if bar is not None:
+                    bar.update(1)
+            if cross and len(knees) > 1:
+                fut = {k: ex.submit(_reseed, k, libs[k], others(libs, k), params, limits, passes, options)
+                       for k in knees}
+                for k in knees:
+                    libs[k] = fut[k].result()
+                    if bar is not None:
+                        bar.update(1)
+        return libs
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def fastest(lib):
