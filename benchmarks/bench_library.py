@@ -1,6 +1,7 @@
 """Gait library speed and quality (issue 16 item 4): biped7.gait.libraries (both knees, two processes,
 each knee seeded with the other's gaits) against the previous library (each knee alone, one process,
-every gain of 1e-6 carried on to the neighbours: ``CHANGE = REL``), measured in the same run on the
+every gain of 1e-6 carried on to the neighbours, echoes re-solved: ``CHANGE = REL``, ``SKIP_ECHOES =
+False``), measured in the same run on the
 same speeds; the cost of every speed side by side, the fastest speed of each knee.
 
 Wall time and CPU time (this process plus its worker processes) are printed with the load average: on
@@ -37,15 +38,15 @@ def timed(fn, *a, **kw):
 
 
 def _before(knees, speeds, opts):
-    """The previous library: each knee alone, one after the other, every gain carried on."""
+    """The previous library: each knee alone, one after the other, every gain carried on, echoes too."""
     import sys
     mod = sys.modules["biped7.gait.library"]
-    keep = mod.CHANGE
-    mod.CHANGE = mod.REL
+    keep = mod.CHANGE, mod.SKIP_ECHOES
+    mod.CHANGE, mod.SKIP_ECHOES = mod.REL, False
     try:
         return {k: G.library(k, speeds, progress=False, **opts) for k in knees}
     finally:
-        mod.CHANGE = keep
+        mod.CHANGE, mod.SKIP_ECHOES = keep
 
 
 def _cost(g):

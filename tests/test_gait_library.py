@@ -6,7 +6,8 @@ import pytest
 
 from biped7 import gait as G
 
-OPTS = dict(intervals=6, nodes=3)
+MESH = dict(intervals=6, nodes=3)
+OPTS = dict(MESH, starts=[0.24])      # the library's cold starts: one step length (CI time)
 
 
 def _cold_minimum(knee, v):
@@ -14,16 +15,17 @@ def _cold_minimum(knee, v):
     every one solved (an explicit ``starts`` list, not the library's path): the reference the library
     is held to."""
     d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))
-    return G.optimize(knee, v, starts=[f * d0 for f in (0.6, 1.0, 1.5)], **OPTS).cost
+    return G.optimize(knee, v, starts=[f * d0 for f in (0.6, 1.0, 1.5)], **MESH).cost
 
 
 def test_both_knees_in_two_processes_are_within_1_percent_of_cold_multistart_minima():
-    """libraries(('CK', 'RK'), ..., workers=2): each knee's library in its own process, then each seeded
-    with the other knee's gaits. Every gait is feasible and at most 1 % above the cheapest of three cold
-    starts of optimize at its speed (on this mesh the upward continuation alone, passes=0 anchors=[],
-    reached CK 0.2 m/s at 104.9 against the cold 9.19: the check discriminates)."""
+    """libraries(('CK', 'RK'), ..., workers=2): each knee's library in its own process (one cold start
+    at 0.15 m/s, the anchor 0.2 m/s, continuation), then each seeded with the other knee's gaits. Every
+    gait is feasible and at most 1 % above the cheapest of three cold starts of optimize at its speed
+    (on this mesh the upward continuation alone, passes=0 anchors=[], reached CK 0.2 m/s at 104.9
+    against the cold 9.19: the check discriminates)."""
     speeds = [0.15, 0.2]
-    libs = G.libraries(("CK", "RK"), speeds, anchors=[0.15], progress=False, **OPTS)
+    libs = G.libraries(("CK", "RK"), speeds, anchors=[0.2], progress=False, **OPTS)
     assert list(libs) == ["CK", "RK"]
     for knee, lib in libs.items():
         assert list(lib) == speeds
@@ -34,30 +36,35 @@ def test_both_knees_in_two_processes_are_within_1_percent_of_cold_multistart_min
             assert g.cost <= ref * 1.01, (knee, v, g.cost, ref)
 
 
-def test_two_processes_give_the_one_process_gaits_and_the_cross_seed_is_kept_where_cheaper():
-    """The same request in two processes and in this one gives the same gaits (cost to 1e-9: the solves
-    are deterministic); each knee's gait is at most its own cold start's and at most the one solved
-    here from the other knee's gait (the cross seed)."""
-    kw = dict(anchors=[], passes=0, progress=False, **OPTS)
-    two = G.libraries(("CK", "RK"), [0.1], workers=2, **kw)
-    one = G.libraries(("CK", "RK"), [0.1], workers=1, **kw)
+@pytest.fixture(scope="module")
+def slow_gaits():
+    """Each knee's cold gait at 0.1 m/s (the library's one start) and each solved from the other's."""
     own = {k: G.optimize(k, 0.1, **OPTS) for k in ("CK", "RK")}
-    for k, o in (("CK", "RK"), ("RK", "CK")):
-        assert two[k][0.1].cost == pytest.approx(one[k][0.1].cost, rel=1e-9)
-        crossed = G.optimize(k, 0.1, guess=own[o], **OPTS)
-        assert two[k][0.1].cost <= min(own[k].cost, crossed.cost) * (1 + 1e-6), (k, two[k][0.1].cost, own[k].cost,
-                                                                              crossed.cost)
+    crossed = {k: G.optimize(k, 0.1, guess=own[o], **OPTS) for k, o in (("CK", "RK"), ("RK", "CK"))}
+    return own, crossed
 
 
-def test_seeds_are_solved_and_kept_where_cheaper():
-    """library(..., seeds=): a seed (CK's gait, for RK) is solved from at its speed and kept where
-    cheaper than the continuation; a seed at a speed outside the library is ignored."""
-    ck = G.optimize("CK", 0.1, **OPTS)
-    lib = G.library("RK", [0.1], passes=0, seeds={0.1: ck, 0.9: ck}, progress=False, **OPTS)
-    cold = G.optimize("RK", 0.1, **OPTS)
-    crossed = G.optimize("RK", 0.1, guess=ck, **OPTS)
+def test_two_processes_keep_the_cheaper_of_own_and_cross_seeded_gait(slow_gaits):
+    """libraries(..., workers=2) at one speed, no sweeps: in each knee's process its cold gait, then in
+    a process again the gait solved from the other knee's: the result is, to 1e-9, the cheaper of the
+    two solved here in this process (the solves are deterministic; the two-process path loses and
+    mixes up nothing). At 0.1 m/s on this mesh RK's gait from CK's is the cheaper one."""
+    own, crossed = slow_gaits
+    two = G.libraries(("CK", "RK"), [0.1], workers=2, anchors=[], passes=0, progress=False, **OPTS)
+    for k in ("CK", "RK"):
+        g = two[k][0.1]
+        assert g.knee == k
+        assert g.cost == pytest.approx(min(own[k].cost, crossed[k].cost), rel=1e-9), (k, g.cost, own[k].cost,
+                                                                                  crossed[k].cost)
+
+
+def test_seeds_are_solved_and_kept_where_cheaper(slow_gaits):
+    """library(..., seeds=): a seed (CK's gait, for RK) is solved from at its speed and the cheaper gait
+    kept; a seed at a speed outside the library is ignored."""
+    own, crossed = slow_gaits
+    lib = G.library("RK", [0.1], passes=0, seeds={0.1: own["CK"], 0.9: own["CK"]}, progress=False, **OPTS)
     assert list(lib) == [0.1]
-    assert lib[0.1].cost <= min(cold.cost, crossed.cost) * (1 + 1e-6), (lib[0.1].cost, cold.cost, crossed.cost)
+    assert lib[0.1].cost == pytest.approx(min(own["RK"].cost, crossed["RK"].cost), rel=1e-9)
 
 
 def test_bad_arguments_are_named_before_any_solve():

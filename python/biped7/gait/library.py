@@ -12,6 +12,8 @@ FIRST = 0.1          # m/s: the default slowest speed
 REL = 1e-6           # a gait replaces another only if cheaper by more than this (relative)
 CHANGE = 1e-3        # ... and is carried on to its neighbours only if cheaper by more than this: smaller
                      # gains (the solver's polish, 1e-5 .. 2e-3) measured to carry nothing further
+SKIP_ECHOES = True   # never re-solve a speed from a neighbour continued from its own present gait (False: the
+                     # library before 2026-12-18 16:00, with CHANGE = REL; benchmarks/bench_library.py's peer)
 BUMP = 1e-3          # a speed dearer than both neighbours by more than this (relative) is cold-started
 
 
@@ -52,7 +54,7 @@ def _sweeps(out, vs, changed, moved, passes, solve, origin):
             if isinstance(src, Exception):
                 continue
             o = origin.get(vs[j])
-            if o is not None and o[0] == vs[i] and o[1] is out[vs[i]]:
+            if SKIP_ECHOES and o is not None and o[0] == vs[i] and o[1] is out[vs[i]]:
                 continue                                      # an echo: vs[j] came from this very gait
             _keep(out, vs[i], solve(vs[i], src), improved, origin, (vs[j], src))
         if k == 0 and moved:
