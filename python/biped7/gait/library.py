@@ -1,4 +1,6 @@
-"""Gait libraries (issue 16 item 4): the minimum-torque gait of each speed by continuation (both ways)."""
+"""Gait libraries (issue 16 item 4): the minimum-torque gait of each speed by continuation (both ways),
+:func:`library` for one knee, :func:`libraries` for both at once (two processes, each knee seeded with the
+other's gaits)."""
 from __future__ import annotations
 
 import numpy as np
@@ -313,8 +315,10 @@ def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anch
             return libs
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
-        # spawn: a fresh interpreter per worker (no fork of this process's threads, FMU or open files)
-        with ProcessPoolExecutor(max_workers=min(workers, len(knees)), mp_context=mp.get_context("spawn")) as ex:
+        # fork where there is one (Linux): the workers start at once with biped7 loaded, and a script that
+        # calls this without an ``if __name__ == "__main__"`` guard is not re-run in them (spawn would)
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(knees)), mp_context=ctx) as ex:
             fut = {k: ex.submit(library, k, speeds, **kw) for k in knees}
             libs = {}
             for k in knees:
