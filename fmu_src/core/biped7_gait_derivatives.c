@@ -90,111 +90,209 @@ static void hip_from_rows(const double *A, double v[B7_NX], const double *extra)
     }
 }
 
-b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
-                        int corner_rates, double out[B7_GAIT_NV], double *jac, char *reason, size_t reason_len)
+/*
+ * The line of a direction of p (q_idx, the hip following the stance rows) in the trigonometry:
+ * tau(e) = tau0 + e dtau with ds_idx = c_idx, dc_idx = -s_idx and, through the rolling knee's angle
+ * gamma of that leg, dg = w1 or w2, dsg = cg dg, dcg = -sg dg (the chain rule of b7_trig_eval, as the
+ * line of biped7_derivatives.c; the hip does not enter the trigonometry). Every term is of degree
+ * <= 2 along it (biped7_model.c, above b7_terms_from_trig), so the central difference of the two
+ * points e = +-h is its exact derivative (to round-off), for any h: the trigonometry is computed once
+ * per gait point, not once per direction (it cost more than the terms).
+ */
+static void trig_line(const b7_model *m, const b7_trig *t0, int idx, double e, b7_trig *t)
 {
-    double X[B7_NX] = {0}, Xd[B7_NX] = {0}, Xdd[B7_NX] = {0};
-    double A[27], adot[3], c[3], D[81], H[9], Q[9], K[81], rhs[9], sol[9];
+    *t = *t0;
+    t->s[idx] += e * t0->c[idx];
+    t->c[idx] -= e * t0->s[idx];
+    if (idx >= 1 && idx <= 4) {
+        /* gamma1 = w1 q1 + w2 q2, gamma2 = w1 q4 + w2 q3 */
+        const int f = idx <= 2 ? 0 : 1;
+        const double dg = (idx == 1 || idx == 4) ? m->w1 : m->w2;
+        t->g[f] += e * dg;
+        t->sg[f] += e * t0->cg[f] * dg;
+        t->cg[f] -= e * t0->sg[f] * dg;
+    }
+}
+
+#define LINE_H 0.25      /* the X line's step (any step is exact for a quadratic; order one for round-off) */
+
+/* Everything of one gait point that its directions share. */
+typedef struct {
+    double X[B7_NX], Xd[B7_NX], Xdd[B7_NX];
+    double A[27], adot[3], D[81], H[9], Q[9], K[81], sol[9];
     double Ah[2][18], ch[2][3];
-    int perm[9], i, j, k, u;
-    static const b7_contact corner_kind[2] = {B7_HEEL, B7_TOE};
+    int perm[9];
+    b7_trig t0;
+} gait_base;
+
+static const b7_contact corner_kind[2] = {B7_HEEL, B7_TOE};
+
+static b7_status gait_base_eval(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                                gait_base *b, char *reason, size_t reason_len)
+{
+    double rhs[9];
+    int i, j, k;
     for (i = 0; i < 6; i++)
         if (!isfinite(p[i]) || !isfinite(dp[i]) || !isfinite(ddp[i])) {
             b7_reason(reason, reason_len, "gait point: q%d, its rate or acceleration is not finite "
                       "(%s, %s, %s)", i + 1, shortest_num(p[i]).s, shortest_num(dp[i]).s, shortest_num(ddp[i]).s);
             return B7_ERR_INPUT;
         }
-    for (i = 0; i < 6; i++) { X[i + 1] = p[i]; Xd[i + 1] = dp[i]; Xdd[i + 1] = ddp[i]; }
+    memset(b->X, 0, sizeof b->X);
+    memset(b->Xd, 0, sizeof b->Xd);
+    memset(b->Xdd, 0, sizeof b->Xdd);
+    for (i = 0; i < 6; i++) { b->X[i + 1] = p[i]; b->Xd[i + 1] = dp[i]; b->Xdd[i + 1] = ddp[i]; }
+    b7_trig_eval(m, b->X, &b->t0);
     /* c: the ankle with the hip at 0; hip = (0, hp) - c */
-    b7_contact_rows(m, B7_LEFT, B7_FLAT, X, Xd, A, adot, c);
-    X[7] = -c[0];
-    X[8] = m->p.hp - c[1];
-    hip_from_rows(A, Xd, NULL);
-    /* A_cL' X' holds only the angle rates (the hip rates enter no row's drift): adot above is exact */
-    hip_from_rows(A, Xdd, adot);
-    b7_dynamics_terms(m, X, Xd, D, H, Q);
-    for (i = 0; i < 9; i++) {
-        for (j = 0; j < 6; j++) K[9 * i + j] = m->B[6 * i + j];
-        for (j = 0; j < 3; j++) K[9 * i + 6 + j] = A[9 * j + i];
+    {
+        double c[3];
+        b7_contact_rows_trig(m, &b->t0, b->X, b->Xd, B7_LEFT, B7_FLAT, b->A, b->adot, c);
+        b->X[7] = -c[0];
+        b->X[8] = m->p.hp - c[1];
     }
-    if (!lu9(K, perm)) {
+    hip_from_rows(b->A, b->Xd, NULL);
+    /* A_cL' X' holds only the angle rates (the hip rates enter no row's drift): adot above is exact */
+    hip_from_rows(b->A, b->Xdd, b->adot);
+    b7_terms_from_trig(m, &b->t0, b->Xd, b->D, b->H, b->Q);
+    for (i = 0; i < 9; i++) {
+        for (j = 0; j < 6; j++) b->K[9 * i + j] = m->B[6 * i + j];
+        for (j = 0; j < 3; j++) b->K[9 * i + 6 + j] = b->A[9 * j + i];
+    }
+    if (!lu9(b->K, b->perm)) {
         b7_reason(reason, reason_len, "gait point: the stance-flat system [B | A_cL^T] is singular");
         return B7_ERR_SINGULAR;
     }
-    matvec9(D, Xdd, rhs);
-    for (i = 0; i < 9; i++) rhs[i] += H[i] + Q[i];
-    lu9_solve(K, perm, rhs, sol);
-    memcpy(out, X, sizeof X);
-    memcpy(out + 9, Xd, sizeof Xd);
-    memcpy(out + 18, Xdd, sizeof Xdd);
-    memcpy(out + 27, sol, sizeof sol);
+    matvec9(b->D, b->Xdd, rhs);
+    for (i = 0; i < 9; i++) rhs[i] += b->H[i] + b->Q[i];
+    lu9_solve(b->K, b->perm, rhs, b->sol);
+    for (k = 0; k < 2; k++) b7_contact_rows_trig(m, &b->t0, b->X, b->Xd, B7_RIGHT, corner_kind[k], b->Ah[k], NULL, b->ch[k]);
+    return B7_OK;
+}
+
+/* K^T y = w with the factors of lu9 (P K = L U: U^T s = w, L^T v = s, y = P^T v) */
+static void lu9_solve_transposed(const double LU[81], const int perm[9], const double w[9], double y[9])
+{
+    int i, j;
+    double s[9], v[9];
+    for (i = 0; i < 9; i++) {
+        double a = w[i];
+        for (j = 0; j < i; j++) a -= LU[9 * j + i] * s[j];
+        s[i] = a / LU[9 * i + i];
+    }
+    for (i = 8; i >= 0; i--) {
+        double a = s[i];
+        for (j = i + 1; j < 9; j++) a -= LU[9 * j + i] * v[j];
+        v[i] = a;
+    }
+    for (i = 0; i < 9; i++) y[perm[i]] = v[i];
+}
+
+/*
+ * Direction u of (p, p', p'') (0..5: q1..q6; 6..11: their rates; 12..17: accelerations) at a point:
+ * the changes of X, X', X'' and the right-hand side drhs of K dsol = drhs (dsol = (dGamma, dF)):
+ *     drhs = dD X'' + D dX'' + dH + dQ - dA_cL^T F.
+ * dAh (corner_rates and u < 6): the derivative of the swing corners' rows.
+ */
+static void gait_dir(const b7_model *m, const gait_base *b, int u, int corner_rates, double dX[B7_NX],
+                     double dXd[B7_NX], double dXdd[B7_NX], double drhs[9], double dAh[2][18])
+{
+    const int kind = u / 6, idx = u % 6 + 1;      /* 0: p, 1: p', 2: p'' */
+    const double *A = b->A, *X = b->X, *Xd = b->Xd, *Xdd = b->Xdd, *D = b->D, *F = b->sol + 6;
+    int i, j, k;
+    memset(dX, 0, B7_NX * sizeof dX[0]);
+    memset(dXd, 0, B7_NX * sizeof dXd[0]);
+    memset(dXdd, 0, B7_NX * sizeof dXdd[0]);
+    if (kind == 0) {
+        /* the line moving X alone (Xd fixed): D, H, Q, the stance rows and drift, the swing corners'
+         * rows at e = +-h; the hip rates' change (through A_cL) enters no term (H and the drifts hold
+         * the angle rates only) */
+        double Dp[81], Dm[81], Hp[9], Hm[9], Qp[9], Qm[9], Ap[27], Am[27], ap[3], am[3];
+        double Xp[B7_NX], Xm[B7_NX], Ahp[18], Ahm[18], cc[3], dA[27], dadot[3], t9[9];
+        b7_trig tp, tm;
+        const double h = LINE_H, inv = 1 / (2 * LINE_H);
+        dX[idx] = 1;
+        dX[7] = -A[idx];
+        dX[8] = -A[9 + idx];
+        for (i = 0; i < B7_NX; i++) { Xp[i] = X[i] + h * dX[i]; Xm[i] = X[i] - h * dX[i]; }
+        trig_line(m, &b->t0, idx, h, &tp);
+        trig_line(m, &b->t0, idx, -h, &tm);
+        b7_terms_from_trig(m, &tp, Xd, Dp, Hp, Qp);
+        b7_terms_from_trig(m, &tm, Xd, Dm, Hm, Qm);
+        b7_contact_rows_trig(m, &tp, Xp, Xd, B7_LEFT, B7_FLAT, Ap, ap, cc);
+        b7_contact_rows_trig(m, &tm, Xm, Xd, B7_LEFT, B7_FLAT, Am, am, cc);
+        for (i = 0; i < 27; i++) dA[i] = (Ap[i] - Am[i]) * inv;
+        for (i = 0; i < 3; i++) dadot[i] = (ap[i] - am[i]) * inv;
+        if (corner_rates)
+            for (k = 0; k < 2; k++) {
+                b7_contact_rows_trig(m, &tp, Xp, Xd, B7_RIGHT, corner_kind[k], Ahp, NULL, cc);
+                b7_contact_rows_trig(m, &tm, Xm, Xd, B7_RIGHT, corner_kind[k], Ahm, NULL, cc);
+                for (i = 0; i < 18; i++) dAh[k][i] = (Ahp[i] - Ahm[i]) * inv;
+            }
+        /* Xd_hip = -A_ang Xd_ang and Xdd_hip = -(A_ang Xdd_ang + A' X'): move with A */
+        for (i = 0; i < 2; i++) {
+            double s = 0, a = dadot[i];
+            for (j = 0; j < 7; j++) { s += dA[9 * i + j] * Xd[j]; a += dA[9 * i + j] * Xdd[j]; }
+            dXd[7 + i] = -s;
+            dXdd[7 + i] = -a;
+        }
+        /* dD X'' (dD from the two points) + D dX'' (dX'' only on the hip) + dH + dQ - dA^T F */
+        for (i = 0; i < 9; i++) {
+            double s = 0;
+            for (j = 0; j < 9; j++) s += (Dp[9 * i + j] - Dm[9 * i + j]) * Xdd[j];
+            t9[i] = s * inv;
+        }
+        for (i = 0; i < 9; i++)
+            drhs[i] = t9[i] + D[9 * i + 7] * dXdd[7] + D[9 * i + 8] * dXdd[8] + (Hp[i] - Hm[i]) * inv
+                    + (Qp[i] - Qm[i]) * inv - dA[i] * F[0] - dA[9 + i] * F[1] - dA[18 + i] * F[2];
+    } else if (kind == 1) {
+        /* H and the drift are quadratic in X' at a fixed X: (f(X' + dX') - f(X' - dX'))/2 is exact */
+        double Xdp[B7_NX], Xdm[B7_NX], Hp[9], Hm[9], ap[3], am[3];
+        dXd[idx] = 1;
+        dXd[7] = -A[idx];
+        dXd[8] = -A[9 + idx];
+        for (i = 0; i < B7_NX; i++) { Xdp[i] = Xd[i] + dXd[i]; Xdm[i] = Xd[i] - dXd[i]; }
+        b7_terms_from_trig(m, &b->t0, Xdp, NULL, Hp, NULL);
+        b7_terms_from_trig(m, &b->t0, Xdm, NULL, Hm, NULL);
+        b7_contact_rows_trig(m, &b->t0, X, Xdp, B7_LEFT, B7_FLAT, NULL, ap, NULL);
+        b7_contact_rows_trig(m, &b->t0, X, Xdm, B7_LEFT, B7_FLAT, NULL, am, NULL);
+        dXdd[7] = -0.5 * (ap[0] - am[0]);
+        dXdd[8] = -0.5 * (ap[1] - am[1]);
+        for (i = 0; i < 9; i++) drhs[i] = D[9 * i + 7] * dXdd[7] + D[9 * i + 8] * dXdd[8] + 0.5 * (Hp[i] - Hm[i]);
+    } else {
+        dXdd[idx] = 1;
+        dXdd[7] = -A[idx];
+        dXdd[8] = -A[9 + idx];
+        for (i = 0; i < 9; i++) drhs[i] = D[9 * i + idx] + D[9 * i + 7] * dXdd[7] + D[9 * i + 8] * dXdd[8];
+    }
+}
+
+b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                        int corner_rates, double out[B7_GAIT_NV], double *jac, char *reason, size_t reason_len)
+{
+    gait_base b;
+    int i, j, k, u;
+    b7_status st = gait_base_eval(m, p, dp, ddp, &b, reason, reason_len);
+    if (st != B7_OK) return st;
+    memcpy(out, b.X, sizeof b.X);
+    memcpy(out + 9, b.Xd, sizeof b.Xd);
+    memcpy(out + 18, b.Xdd, sizeof b.Xdd);
+    memcpy(out + 27, b.sol, sizeof b.sol);
     for (k = 0; k < 2; k++) {
-        b7_contact_rows(m, B7_RIGHT, corner_kind[k], X, Xd, Ah[k], NULL, ch[k]);
-        out[36 + 2 * k] = ch[k][0];
-        out[37 + 2 * k] = ch[k][1];
+        out[36 + 2 * k] = b.ch[k][0];
+        out[37 + 2 * k] = b.ch[k][1];
         for (i = 0; i < 2; i++) {
             double s = 0;
-            for (j = 0; j < 9; j++) s += Ah[k][9 * i + j] * Xd[j];
+            for (j = 0; j < 9; j++) s += b.Ah[k][9 * i + j] * b.Xd[j];
             out[40 + 2 * k + i] = s;
         }
     }
     if (!jac) return B7_OK;
     memset(jac, 0, (size_t)NV * NI * sizeof jac[0]);
     for (u = 0; u < NI; u++) {
-        const int kind = u / 6, idx = u % 6 + 1;      /* 0: p, 1: p', 2: p'' */
-        double dX[B7_NX] = {0}, dXd[B7_NX] = {0}, dXdd[B7_NX] = {0}, dA[27] = {0}, dadot[3] = {0};
-        double dD[81], dH[9], dQ[9], drhs[9], dsol[9], t9[9];
-        b7_status st;
-        if (kind == 0) {
-            dX[idx] = 1;
-            dX[7] = -A[idx];
-            dX[8] = -A[9 + idx];
-            b7_contact_rows_dir(m, B7_LEFT, B7_FLAT, X, Xd, dX, NULL, dA, dadot, NULL);
-            /* Xd_hip = -A_ang Xd_ang: moves with A */
-            for (i = 0; i < 2; i++) {
-                double s = 0;
-                for (j = 0; j < 7; j++) s += dA[9 * i + j] * Xd[j];
-                dXd[7 + i] = -s;
-            }
-            for (i = 0; i < 2; i++) {
-                double s = dadot[i];
-                for (j = 0; j < 7; j++) s += dA[9 * i + j] * Xdd[j];
-                dXdd[7 + i] = -s;
-            }
-        } else if (kind == 1) {
-            dXd[idx] = 1;
-            dXd[7] = -A[idx];
-            dXd[8] = -A[9 + idx];
-            b7_contact_rows_dir(m, B7_LEFT, B7_FLAT, X, Xd, dX, dXd, NULL, dadot, NULL);
-            dXdd[7] = -dadot[0];
-            dXdd[8] = -dadot[1];
-        } else {
-            dXdd[idx] = 1;
-            dXdd[7] = -A[idx];
-            dXdd[8] = -A[9 + idx];
-        }
-        matvec9(D, dXdd, drhs);
-        if (kind < 2) {
-            /* Along a line that moves X alone or X' alone every term is of degree <= 2 (the header of
-             * biped7_derivatives.c), where 2 stencil points are exact: a direction of p moves both, so
-             * its derivative is the sum of the two lines' (the directional derivative is linear). */
-            static const double zero[B7_NX] = {0};
-            st = b7_dynamics_terms_dir(m, X, Xd, dX, kind == 0 ? zero : dXd, 2, dD, dH, dQ, reason, reason_len);
-            if (st != B7_OK) return st;
-            if (kind == 0) {
-                double dD2[81], dH2[9], dQ2[9];
-                st = b7_dynamics_terms_dir(m, X, Xd, zero, dXd, 2, dD2, dH2, dQ2, reason, reason_len);
-                if (st != B7_OK) return st;
-                for (i = 0; i < 81; i++) dD[i] += dD2[i];
-                for (i = 0; i < 9; i++) { dH[i] += dH2[i]; dQ[i] += dQ2[i]; }
-            }
-            matvec9(dD, Xdd, t9);
-            for (i = 0; i < 9; i++) drhs[i] += t9[i] + dH[i] + dQ[i];
-            /* - dA^T F */
-            for (i = 0; i < 9; i++)
-                for (j = 0; j < 3; j++) drhs[i] -= dA[9 * j + i] * sol[6 + j];
-        }
-        lu9_solve(K, perm, drhs, dsol);
+        const int kind = u / 6;
+        double dX[B7_NX], dXd[B7_NX], dXdd[B7_NX], drhs[9], dsol[9], dAh[2][18];
+        gait_dir(m, &b, u, corner_rates, dX, dXd, dXdd, drhs, dAh);
+        lu9_solve(b.K, b.perm, drhs, dsol);
         for (i = 0; i < 9; i++) {
             jac[NI * i + u] = dX[i];
             jac[NI * (9 + i) + u] = dXd[i];
@@ -202,20 +300,45 @@ b7_status b7_gait_point(const b7_model *m, const double p[6], const double dp[6]
             jac[NI * (27 + i) + u] = dsol[i];
         }
         for (k = 0; k < 2; k++) {
-            double dAh[18] = {0};
             for (i = 0; i < 2; i++) {
                 double s = 0;
-                for (j = 0; j < 9; j++) s += Ah[k][9 * i + j] * dX[j];
+                for (j = 0; j < 9; j++) s += b.Ah[k][9 * i + j] * dX[j];
                 jac[NI * (36 + 2 * k + i) + u] = s;
             }
             if (!corner_rates || kind == 2) continue;
-            if (kind == 0) b7_contact_rows_dir(m, B7_RIGHT, corner_kind[k], X, Xd, dX, NULL, dAh, NULL, NULL);
             for (i = 0; i < 2; i++) {
                 double s = 0;
-                for (j = 0; j < 9; j++) s += dAh[9 * i + j] * Xd[j] + Ah[k][9 * i + j] * dXd[j];
+                for (j = 0; j < 9; j++) s += (kind == 0 ? dAh[k][9 * i + j] * b.Xd[j] : 0) + b.Ah[k][9 * i + j] * dXd[j];
                 jac[NI * (40 + 2 * k + i) + u] = s;
             }
         }
+    }
+    return B7_OK;
+}
+
+/*
+ * g = w^T J at a point (corner velocities excluded), without J: the solution's part w_sol . dsol is
+ * y . drhs with K^T y = w_sol (one transposed solve instead of one solve per direction). b: the
+ * point's shared terms (for the caller), y: the adjoint.
+ */
+static b7_status gait_grad(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                           const double *w, double g[NI], gait_base *b, double y[9], char *reason, size_t reason_len)
+{
+    int i, j, k, u;
+    b7_status st = gait_base_eval(m, p, dp, ddp, b, reason, reason_len);
+    if (st != B7_OK) return st;
+    lu9_solve_transposed(b->K, b->perm, w + 27, y);
+    for (u = 0; u < NI; u++) {
+        double dX[B7_NX], dXd[B7_NX], dXdd[B7_NX], drhs[9], s = 0;
+        gait_dir(m, b, u, 0, dX, dXd, dXdd, drhs, NULL);
+        for (i = 0; i < 9; i++) s += w[i] * dX[i] + w[9 + i] * dXd[i] + w[18 + i] * dXdd[i] + y[i] * drhs[i];
+        for (k = 0; k < 2; k++)
+            for (i = 0; i < 2; i++) {
+                double c = 0;
+                for (j = 0; j < 9; j++) c += b->Ah[k][9 * i + j] * dX[j];
+                s += w[36 + 2 * k + i] * c;
+            }
+        g[u] = s;
     }
     return B7_OK;
 }
@@ -249,77 +372,73 @@ b7_status b7_gait_points(const b7_model *m, int n, const double *P, const double
  *     zero;
  *   - V is exactly quadratic in p' at fixed (p, p'') (X' is linear in p', the drift A_cL' X' and H are
  *     quadratic in X', Gamma and F linear in D X'' + H): the (p', p') block is the second difference
- *     of l with unit steps, exact to round-off (27 evaluations of the values, no Jacobian);
- *   - the columns of p are forward differences (step h) of nu^T J, J the exact Jacobian of
- *     b7_gait_point: they give the (p, p), (p', p) and (p'', p) blocks; (p, p) is symmetrised.
+ *     with unit steps, exact to round-off, of its quadratic part y . H(X') - wt_hip . A_cL' X'
+ *     (y: K^T y = nu's weights of (Gamma, F), the adjoint of the point's square system; wt = nu's
+ *     weights of X'' + D^T y: X''s hip rows hold the drift), at the point's fixed trigonometry;
+ *   - the columns of p are forward differences (step h) of g = nu^T J, J the exact Jacobian of
+ *     b7_gait_point (g computed through the adjoint, without J): they give the (p, p), (p', p) and
+ *     (p'', p) blocks; (p, p) is symmetrised.
  */
-static double dot_nv(const double *w, const double *v)
+static double gait_quadratic_part(const b7_model *m, const gait_base *b, const double y[9], const double wt[2],
+                                  const double dXd_ang[7])
 {
-    double s = 0;
-    int k;
-    for (k = 0; k < 36; k++) s += w[k] * v[k];        /* X, X', X'', Gamma, F */
-    for (k = 36; k < 40; k++) s += w[k] * v[k];       /* corner positions (velocities excluded) */
-    return s;
+    double Xd[B7_NX] = {0}, H[9], ad[3], s = 0;
+    int i;
+    for (i = 0; i < 7; i++) Xd[i] = b->Xd[i] + dXd_ang[i];
+    b7_terms_from_trig(m, &b->t0, Xd, NULL, H, NULL);
+    b7_contact_rows_trig(m, &b->t0, b->X, Xd, B7_LEFT, B7_FLAT, NULL, ad, NULL);
+    for (i = 0; i < 9; i++) s += y[i] * H[i];
+    return s - wt[0] * ad[0] - wt[1] * ad[1];
 }
 
 b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
                           const double *nu, double h, double *H, char *reason, size_t reason_len)
 {
-    double v[NV], J[NV * NI], g0[NI], col[6][NI], Hvv[6][6], lp[6], lm[6];
-    int i, k, a, b;
+    double g0[NI], g1[NI], col[6][NI], Hvv[6][6], lp[6], lm[6], y[9], y1[9], wt[2];
+    gait_base b, b1;
+    int i, k, a, c;
     for (i = 0; i < n; i++) {
         const double *w = nu + (size_t)NV * i, *pi = P + 6 * i, *dpi = dP + 6 * i, *ddpi = ddP + 6 * i;
         double *Hi = H + (size_t)NI * NI * i;
-        double p[6], dp[6], l0;
-        b7_status st = b7_gait_point(m, pi, dpi, ddpi, 0, v, J, reason, reason_len);
+        double p[6], dv[7], l0;
+        b7_status st = gait_grad(m, pi, dpi, ddpi, w, g0, &b, y, reason, reason_len);
         if (st != B7_OK) return st;
-        l0 = dot_nv(w, v);
-        for (a = 0; a < NI; a++) {
-            double s = 0;
-            for (k = 0; k < 40; k++) s += w[k] * J[NI * k + a];
-            g0[a] = s;
-        }
         for (k = 0; k < 6; k++) {
             memcpy(p, pi, sizeof p);
             p[k] += h;
-            st = b7_gait_point(m, p, dpi, ddpi, 0, v, J, reason, reason_len);
+            st = gait_grad(m, p, dpi, ddpi, w, g1, &b1, y1, reason, reason_len);
             if (st != B7_OK) return st;
-            for (a = 0; a < NI; a++) {
-                double s = 0;
-                int r;
-                for (r = 0; r < 40; r++) s += w[r] * J[NI * r + a];
-                col[k][a] = (s - g0[a]) / h;
-            }
+            for (a = 0; a < NI; a++) col[k][a] = (g1[a] - g0[a]) / h;
         }
-        /* (p', p'): l is a quadratic in p' -> second differences with unit steps are exact */
+        /* (p', p'): the quadratic part's second differences with unit steps (exact) */
+        for (a = 0; a < 2; a++) {
+            double s = w[18 + 7 + a];
+            for (k = 0; k < 9; k++) s += b.D[9 * k + 7 + a] * y[k];
+            wt[a] = s;
+        }
+        memset(dv, 0, sizeof dv);
+        l0 = gait_quadratic_part(m, &b, y, wt, dv);
         for (a = 0; a < 6; a++) {
-            memcpy(dp, dpi, sizeof dp);
-            dp[a] += 1;
-            st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
-            if (st != B7_OK) return st;
-            lp[a] = dot_nv(w, v);
-            dp[a] -= 2;
-            st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
-            if (st != B7_OK) return st;
-            lm[a] = dot_nv(w, v);
+            dv[a + 1] = 1;
+            lp[a] = gait_quadratic_part(m, &b, y, wt, dv);
+            dv[a + 1] = -1;
+            lm[a] = gait_quadratic_part(m, &b, y, wt, dv);
+            dv[a + 1] = 0;
             Hvv[a][a] = lp[a] - 2 * l0 + lm[a];
         }
         for (a = 0; a < 6; a++)
-            for (b = a + 1; b < 6; b++) {
-                memcpy(dp, dpi, sizeof dp);
-                dp[a] += 1;
-                dp[b] += 1;
-                st = b7_gait_point(m, pi, dp, ddpi, 0, v, NULL, reason, reason_len);
-                if (st != B7_OK) return st;
-                Hvv[a][b] = Hvv[b][a] = dot_nv(w, v) - lp[a] - lp[b] + l0;
+            for (c = a + 1; c < 6; c++) {
+                dv[a + 1] = dv[c + 1] = 1;
+                Hvv[a][c] = Hvv[c][a] = gait_quadratic_part(m, &b, y, wt, dv) - lp[a] - lp[c] + l0;
+                dv[a + 1] = dv[c + 1] = 0;
             }
         memset(Hi, 0, (size_t)NI * NI * sizeof Hi[0]);
         for (a = 0; a < 6; a++) {
-            for (b = 0; b < 6; b++) {
-                Hi[NI * a + b] = 0.5 * (col[b][a] + col[a][b]);          /* (p, p) */
-                Hi[NI * (6 + a) + 6 + b] = Hvv[a][b];                    /* (p', p') */
+            for (c = 0; c < 6; c++) {
+                Hi[NI * a + c] = 0.5 * (col[c][a] + col[a][c]);          /* (p, p) */
+                Hi[NI * (6 + a) + 6 + c] = Hvv[a][c];                    /* (p', p') */
             }
-            for (b = 6; b < NI; b++) Hi[NI * b + a] = Hi[NI * a + b] = col[a][b];   /* (p' | p'', p) */
+            for (c = 6; c < NI; c++) Hi[NI * c + a] = Hi[NI * a + c] = col[a][c];   /* (p' | p'', p) */
         }
     }
     return B7_OK;

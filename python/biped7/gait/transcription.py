@@ -577,7 +577,8 @@ def warm_multipliers(info, s_old, s_new):
     return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
 
 
-def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None):
+def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
+                options=None):
     """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations).
     warm: the multipliers of a previous solve near z0 (:func:`warm_multipliers`), IPOPT's warm start
     with its iterates pushed 1e-4 inside their bounds (a refinement's re-solve: measured 13-28
@@ -592,6 +593,8 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
     for k, v in ((("hessian_approximation", hessian),) + (("tol", tol), ("constr_viol_tol", 1e-10),
                  ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
                  ("mu_strategy", "adaptive"), ("sb", "yes"), ("print_timing_statistics", "yes" if print_level >= 5 else "no"), ("limited_memory_max_history", 20))):
+        nlp.add_option(k, v)
+    for k, v in (options or {}).items():
         nlp.add_option(k, v)
     if warm is None:
         z, info = nlp.solve(np.clip(z0, lb, ub))
