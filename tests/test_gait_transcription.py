@@ -111,6 +111,86 @@ def test_impact_derivatives_are_the_core_impact_and_its_derivative():
             assert np.allclose(dXp[1][:, j], (a[0] - b[0]) / (2 * h), atol=1e-6)
 
 
+@pytest.mark.parametrize("knee", ["CK", "RK"])
+def test_touchdown_rows_in_the_core_are_the_impacts_and_their_derivatives(knee):
+    """b7_gait_touchdown: its rows are the core's own impacts (b7_impact: the right foot flat with
+    the left released, the right heel alone, the right toe alone), corner velocities and ankle at the
+    end point; its Jacobian is the central difference of its rows, its Hessian (b7_gait_touchdown_hessian)
+    the central difference of w^T J."""
+    from biped7.gait.common import relabel
+    from biped7.gait.dynamics import _split
+    core = Core(knee)
+    p, dp, ddp = _state(np.random.default_rng(7))
+    rows, J = core.gait_touchdown(p, dp, ddp)
+    v, _ = core.gait_point(p, dp, ddp)
+    X, Xd = v[:9], v[9:18]
+    Xp, imp = core.impact(X, Xd, "none", "flat")
+    heel, toe = _split(imp[3:6], core.params)
+    lift = [core.contact_rows(0, c, X, Xp)[0][1] @ Xp for c in ("heel", "toe")]
+    single = [core.impact(X, Xd, "none", c)[1][4] for c in ("heel", "toe")]
+    _, _, c = core.contact_rows(1, "flat", X, Xd)
+    ref = np.concatenate([[-v[41], -v[43], v[40], v[42], heel, toe], lift, single,
+                          [c[0], c[1] - core.params["hp"]], relabel(Xp)[1:7]])
+    assert np.allclose(rows, ref, rtol=1e-10, atol=1e-10)
+    u0, h = np.concatenate([p, dp, ddp]), 1e-6
+    num = np.empty((18, 18))
+    for k in range(18):
+        a, b = u0.copy(), u0.copy()
+        a[k] += h
+        b[k] -= h
+        num[:, k] = (core.gait_touchdown(a[:6], a[6:12], a[12:], False)[0]
+                     - core.gait_touchdown(b[:6], b[6:12], b[12:], False)[0]) / (2 * h)
+    assert np.max(np.abs(J - num) / (1 + np.abs(num))) < 1e-6
+    assert np.all(J[:, 12:] == 0)           # no touchdown row depends on p''
+    w = np.random.default_rng(8).standard_normal(18)
+    H = core.gait_touchdown_hessian(p, dp, ddp, w)
+    numH = np.empty((18, 18))
+    for k in range(18):
+        a, b = u0.copy(), u0.copy()
+        a[k] += h
+        b[k] -= h
+        numH[:, k] = (w @ core.gait_touchdown(a[:6], a[6:12], a[12:])[1]
+                      - w @ core.gait_touchdown(b[:6], b[6:12], b[12:])[1]) / (2 * h)
+    assert np.allclose(H, H.T)
+    assert np.max(np.abs(H - numH)) < 1e-5 * np.max(np.abs(numH))
+    with pytest.raises(ValueError, match="q2"):
+        core.gait_touchdown([0, np.nan, 0, 0, 0, 0], np.zeros(6), np.zeros(6))
+
+
+def test_starts_in_processes_give_the_gait_of_starts_in_turn():
+    """workers=2 (forked processes) applies the stopping rule to the starts in their order: the same
+    starts run, the same gait as workers=1 (CI-size mesh)."""
+    kw = dict(intervals=6, strict=False)
+    one = G.optimize("RK", 0.4, workers=1, **kw)
+    two = G.optimize("RK", 0.4, workers=2, **kw)
+    assert [h["start"] for h in one.history] == [h["start"] for h in two.history]
+    assert [h.get("cost") for h in one.history] == pytest.approx([h.get("cost") for h in two.history], rel=1e-12)
+    assert two.cost == pytest.approx(one.cost, rel=1e-12) and np.allclose(two.X, one.X, atol=1e-12)
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(ValueError, match="workers"):
+            G.optimize("RK", 0.4, workers=bad)
+
+
+def _daemon_fork_ok(conn):
+    from biped7.gait.solve import _fork_ok
+    conn.send(_fork_ok())
+
+
+def test_starts_stay_in_a_daemonic_worker():
+    """Inside a daemonic process (a Dask or multiprocessing worker, which may not have children) the
+    starts run in that process."""
+    import multiprocessing as mp
+    from biped7.gait.solve import _n_workers
+    ctx = mp.get_context("fork")
+    r, w = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_daemon_fork_ok, args=(w,), daemon=True)
+    p.start()
+    assert r.recv() is False
+    p.join()
+    assert _n_workers(None, 3, None) == min(2, __import__("os").cpu_count())
+    assert _n_workers(None, 3, object()) == 1 and _n_workers(4, 2, None) == 2
+
+
 def test_nlp_gradient_jacobian_and_hessian_against_differences():
     """The transcription's cost gradient, constraint Jacobian and Lagrangian Hessian (what IPOPT is
     given) against central differences of its values and of its exact gradient."""

@@ -488,6 +488,19 @@ b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const doubl
  * along q1..q6: D (81), dD (6 x 81), A (5 x 27, zero-padded rows), dA (5 x 6 x 27). */
 void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D, double *dD, double *A,
                              double *dA);
+/* The touchdown rows of a gait at its end point (p, p', p'' as b7_gait_point; the right foot about
+ * to land flat), unscaled: right heel and toe -vz, -vz, vx, vx; heel and toe shares of the impulse
+ * onto the right foot flat (left released); the left heel's and toe's z velocity after it; the
+ * normal impulses onto the right heel alone and the toe alone; the right ankle's x and z - hp; the
+ * relabelled post-impact rates on q1..q6 (18). jac (may be NULL): their exact Jacobian (18 x 18,
+ * row-major) with respect to (p, p', p''). */
+b7_status b7_gait_touchdown(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                            double rows[18], double *jac, char *reason, size_t reason_len);
+/* The Hessian (18 x 18) in (p, p', p'') of w . rows of b7_gait_touchdown: forward differences (step h)
+ * of the exact Jacobian along p; the blocks that vanish (rows linear in p' at fixed p, free of p'')
+ * set to 0. */
+b7_status b7_gait_touchdown_hessian(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                                    const double w[18], double h, double *H, char *reason, size_t reason_len);
 /* ==== end of the gait optimiser's block ====================================================== */
 
 #ifdef __cplusplus

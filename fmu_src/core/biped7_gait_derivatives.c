@@ -471,3 +471,298 @@ void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D
             b7_contact_rows_dir(m, foot[k], kind[k], X, zero, e, NULL, dA + 27 * (6 * k + j), NULL, NULL);
     }
 }
+
+/* ---- the touchdown rows ----------------------------------------------------------------------- */
+
+#define TD_MAX 12       /* 9 velocities + at most 3 impulses */
+
+/* LU with partial pivoting of an n x n matrix (row-major, n <= TD_MAX, in place). 0 if singular. */
+static int lu_n(double *K, int n, int *perm)
+{
+    int i, j, k;
+    for (i = 0; i < n; i++) perm[i] = i;
+    for (k = 0; k < n; k++) {
+        int piv = k;
+        double best = fabs(K[n * k + k]);
+        for (i = k + 1; i < n; i++)
+            if (fabs(K[n * i + k]) > best) { best = fabs(K[n * i + k]); piv = i; }
+        if (!(best > 1e-300)) return 0;
+        if (piv != k) {
+            for (j = 0; j < n; j++) { double t = K[n * k + j]; K[n * k + j] = K[n * piv + j]; K[n * piv + j] = t; }
+            { int t = perm[k]; perm[k] = perm[piv]; perm[piv] = t; }
+        }
+        for (i = k + 1; i < n; i++) {
+            const double f = K[n * i + k] / K[n * k + k];
+            K[n * i + k] = f;
+            for (j = k + 1; j < n; j++) K[n * i + j] -= f * K[n * k + j];
+        }
+    }
+    return 1;
+}
+
+static void lu_n_solve(const double *LU, int n, const int *perm, const double *b, double *x)
+{
+    int i, j;
+    double y[TD_MAX];
+    for (i = 0; i < n; i++) {
+        double s = b[perm[i]];
+        for (j = 0; j < i; j++) s -= LU[n * i + j] * y[j];
+        y[i] = s;
+    }
+    for (i = n - 1; i >= 0; i--) {
+        double s = y[i];
+        for (j = i + 1; j < n; j++) s -= LU[n * i + j] * x[j];
+        x[i] = s / LU[n * i + i];
+    }
+}
+
+/* The terms of the impacts at the pre-impact configuration X: D and the contact rows (right flat,
+ * right heel, right toe, left heel, left toe) with their derivatives along q1..q6 (the trigonometry
+ * once, two-point stencils along each angle's line: exact, as in b7_gait_point). */
+typedef struct {
+    double D[81], dD[6][81];
+    double A[5][27], dA[5][6][27];
+    double c_flat[3];
+} td_terms;
+
+static const int td_foot[5] = {B7_RIGHT, B7_RIGHT, B7_RIGHT, B7_LEFT, B7_LEFT};
+static const b7_contact td_kind[5] = {B7_FLAT, B7_HEEL, B7_TOE, B7_HEEL, B7_TOE};
+
+static void td_terms_eval(const b7_model *m, const double X[B7_NX], td_terms *t)
+{
+    static const double zero[B7_NX] = {0};
+    b7_trig t0, tp, tm;
+    double H[9], Q[9], ad[3], c[3], Dp[81], Dm[81], Ap[27], Am[27], Xp[B7_NX], Xm[B7_NX];
+    const double h = LINE_H, inv = 1 / (2 * LINE_H);
+    int j, k, i;
+    b7_trig_eval(m, X, &t0);
+    b7_terms_from_trig(m, &t0, zero, t->D, H, Q);
+    memset(t->A, 0, sizeof t->A);
+    memset(t->dA, 0, sizeof t->dA);
+    for (k = 0; k < 5; k++) b7_contact_rows_trig(m, &t0, X, zero, td_foot[k], td_kind[k], t->A[k], ad, k == 0 ? t->c_flat : c);
+    for (j = 0; j < 6; j++) {
+        memcpy(Xp, X, sizeof Xp);
+        memcpy(Xm, X, sizeof Xm);
+        Xp[j + 1] += h;
+        Xm[j + 1] -= h;
+        trig_line(m, &t0, j + 1, h, &tp);
+        trig_line(m, &t0, j + 1, -h, &tm);
+        b7_terms_from_trig(m, &tp, zero, Dp, NULL, NULL);
+        b7_terms_from_trig(m, &tm, zero, Dm, NULL, NULL);
+        for (i = 0; i < 81; i++) t->dD[j][i] = (Dp[i] - Dm[i]) * inv;
+        for (k = 0; k < 5; k++) {
+            const int nr = td_kind[k] == B7_FLAT ? 3 : 2;
+            memset(Ap, 0, sizeof Ap);
+            memset(Am, 0, sizeof Am);
+            b7_contact_rows_trig(m, &tp, Xp, zero, td_foot[k], td_kind[k], Ap, ad, c);
+            b7_contact_rows_trig(m, &tm, Xm, zero, td_foot[k], td_kind[k], Am, ad, c);
+            for (i = 0; i < 9 * nr; i++) t->dA[k][j][i] = (Ap[i] - Am[i]) * inv;
+        }
+    }
+}
+
+/*
+ * The plastic impact onto contact k of td_terms (the other foot released): [D, -A^T; A, 0] [Xp; lam] =
+ * [D Xm; 0] (b7_impact's system), and the derivatives of (Xp, lam) along q1..q6 (dq: (9 + r) x 6) and
+ * with respect to Xm (dm: (9 + r) x 9), from the same matrix with the exact dD and dA:
+ *     K d(Xp, lam) = (-dD (Xp - Xm) + dA^T lam, -dA Xp)   and   K d(Xp, lam)/dXm = (D, 0).
+ */
+static int td_impact(const td_terms *t, int k, const double Xm[B7_NX], double *sol, double *dq, double *dm)
+{
+    const int r = td_kind[k] == B7_FLAT ? 3 : 2, n = 9 + r;
+    double K[TD_MAX * TD_MAX], rhs[TD_MAX], col[TD_MAX], x[TD_MAX];
+    int perm[TD_MAX], i, j, a;
+    memset(K, 0, sizeof K);
+    for (i = 0; i < 9; i++) {
+        for (j = 0; j < 9; j++) K[n * i + j] = t->D[9 * i + j];
+        for (a = 0; a < r; a++) K[n * i + 9 + a] = -t->A[k][9 * a + i];
+    }
+    for (a = 0; a < r; a++)
+        for (j = 0; j < 9; j++) K[n * (9 + a) + j] = t->A[k][9 * a + j];
+    if (!lu_n(K, n, perm)) return 0;
+    for (i = 0; i < 9; i++) {
+        double s = 0;
+        for (j = 0; j < 9; j++) s += t->D[9 * i + j] * Xm[j];
+        rhs[i] = s;
+    }
+    for (a = 0; a < r; a++) rhs[9 + a] = 0;
+    lu_n_solve(K, n, perm, rhs, sol);
+    for (j = 0; j < 6; j++) {
+        const double *dD = t->dD[j], *dA = t->dA[k][j];
+        for (i = 0; i < 9; i++) {
+            double s = 0;
+            for (a = 0; a < 9; a++) s -= dD[9 * i + a] * (sol[a] - Xm[a]);
+            for (a = 0; a < r; a++) s += dA[9 * a + i] * sol[9 + a];
+            col[i] = s;
+        }
+        for (a = 0; a < r; a++) {
+            double s = 0;
+            for (i = 0; i < 9; i++) s -= dA[9 * a + i] * sol[i];
+            col[9 + a] = s;
+        }
+        lu_n_solve(K, n, perm, col, x);
+        for (i = 0; i < n; i++) dq[6 * i + j] = x[i];
+    }
+    for (j = 0; j < 9; j++) {
+        for (i = 0; i < 9; i++) col[i] = t->D[9 * i + j];
+        for (a = 0; a < r; a++) col[9 + a] = 0;
+        lu_n_solve(K, n, perm, col, x);
+        for (i = 0; i < n; i++) dm[9 * i + j] = x[i];
+    }
+    return 1;
+}
+
+/*
+ * b7_gait_touchdown: the touchdown rows of a gait at its end point (p, p', p'': the stance-flat
+ * mode's q1..q6, their rates and accelerations just before the right foot lands), unscaled, and
+ * their Jacobian (18 x 18, row-major, may be NULL) with respect to (p, p', p''):
+ *   0-3  the right heel's and toe's -vz, -vz, vx, vx (landing velocity, scuff);
+ *   4-5  the heel and toe shares of the impulse of the impact onto the right foot flat, the left
+ *        released ((Pz - toe), toe = (My - hp Px + lp Pz)/Lp);
+ *   6-7  the left heel's and toe's z velocity after that impact (lift-off);
+ *   8-9  the normal impulse of the impact onto the right heel alone, the right toe alone (landing
+ *        order);
+ *   10-11 the right ankle's x and z - hp;
+ *   12-17 the post-impact rates relabelled (legs swapped) on q1..q6.
+ * The derivatives are exact: the end point's Jacobian (b7_gait_point) chained through the impacts'
+ * differentiated KKT systems (td_impact).
+ */
+b7_status b7_gait_touchdown(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                            double rows[18], double *jac, char *reason, size_t reason_len)
+{
+    static const int swap6[6] = {4, 3, 2, 1, 0, 6};     /* relabelled q1..q6 <- X indices */
+    double V[NV], J[NV * NI], dXp_u[9][NI], sol[TD_MAX], dq[TD_MAX * 6], dm[TD_MAX * 9];
+    td_terms t;
+    const b7_params *pp = &m->p;
+    const double toe_row[3] = {-pp->hp / pp->Lp, pp->lp / pp->Lp, 1.0 / pp->Lp};
+    const double *X = V, *Xd = V + 9;
+    double lam[3], dlam_u[3][NI];
+    int i, j, u, k, c;
+    b7_status st = b7_gait_point(m, p, dp, ddp, 1, V, J, reason, reason_len);
+    if (st != B7_OK) return st;
+    td_terms_eval(m, X, &t);
+    /* landing velocity, scuff */
+    rows[0] = -V[41]; rows[1] = -V[43]; rows[2] = V[40]; rows[3] = V[42];
+    if (jac)
+        for (u = 0; u < NI; u++) {
+            jac[NI * 0 + u] = -J[NI * 41 + u];
+            jac[NI * 1 + u] = -J[NI * 43 + u];
+            jac[NI * 2 + u] = J[NI * 40 + u];
+            jac[NI * 3 + u] = J[NI * 42 + u];
+        }
+    /* the impact onto the right foot flat */
+    if (!td_impact(&t, 0, Xd, sol, dq, dm)) {
+        b7_reason(reason, reason_len, "gait touchdown: the impact system of the right foot flat is singular");
+        return B7_ERR_SINGULAR;
+    }
+    for (i = 0; i < 3; i++) lam[i] = sol[9 + i];
+    for (i = 0; i < 12; i++)
+        for (u = 0; u < NI; u++) {
+            double s = 0;
+            for (j = 0; j < 6; j++) s += dq[6 * i + j] * J[NI * (j + 1) + u];
+            for (j = 0; j < 9; j++) s += dm[9 * i + j] * J[NI * (9 + j) + u];
+            if (i < 9) dXp_u[i][u] = s; else dlam_u[i - 9][u] = s;
+        }
+    {
+        const double toe = toe_row[0] * lam[0] + toe_row[1] * lam[1] + toe_row[2] * lam[2];
+        rows[4] = lam[1] - toe;
+        rows[5] = toe;
+        if (jac)
+            for (u = 0; u < NI; u++) {
+                const double dt = toe_row[0] * dlam_u[0][u] + toe_row[1] * dlam_u[1][u] + toe_row[2] * dlam_u[2][u];
+                jac[NI * 4 + u] = dlam_u[1][u] - dt;
+                jac[NI * 5 + u] = dt;
+            }
+    }
+    /* lift-off: the left heel's and toe's z velocity after the impact, A(X) Xp */
+    for (c = 0; c < 2; c++) {
+        const double *A1 = t.A[3 + c] + 9;
+        double v = 0;
+        for (i = 0; i < 9; i++) v += A1[i] * sol[i];
+        rows[6 + c] = v;
+        if (jac)
+            for (u = 0; u < NI; u++) {
+                double s = 0;
+                for (i = 0; i < 9; i++) s += A1[i] * dXp_u[i][u];
+                for (j = 0; j < 6; j++) {
+                    const double *dA1 = t.dA[3 + c][j] + 9;
+                    double a = 0;
+                    for (i = 0; i < 9; i++) a += dA1[i] * sol[i];
+                    s += a * J[NI * (j + 1) + u];
+                }
+                jac[NI * (6 + c) + u] = s;
+            }
+    }
+    /* relabelled post-impact rates */
+    for (k = 0; k < 6; k++) {
+        rows[12 + k] = sol[swap6[k]];
+        if (jac) for (u = 0; u < NI; u++) jac[NI * (12 + k) + u] = dXp_u[swap6[k]][u];
+    }
+    /* landing order: the right heel alone, the right toe alone (normal impulse: the z row's) */
+    for (c = 0; c < 2; c++) {
+        double s1[TD_MAX], dq1[TD_MAX * 6], dm1[TD_MAX * 9];
+        if (!td_impact(&t, 1 + c, Xd, s1, dq1, dm1)) {
+            b7_reason(reason, reason_len, "gait touchdown: the impact system of the right %s is singular",
+                      c == 0 ? "heel" : "toe");
+            return B7_ERR_SINGULAR;
+        }
+        rows[8 + c] = s1[10];
+        if (jac)
+            for (u = 0; u < NI; u++) {
+                double s = 0;
+                for (j = 0; j < 6; j++) s += dq1[6 * 10 + j] * J[NI * (j + 1) + u];
+                for (j = 0; j < 9; j++) s += dm1[9 * 10 + j] * J[NI * (9 + j) + u];
+                jac[NI * (8 + c) + u] = s;
+            }
+    }
+    /* the right ankle */
+    rows[10] = t.c_flat[0];
+    rows[11] = t.c_flat[1] - pp->hp;
+    if (jac)
+        for (k = 0; k < 2; k++)
+            for (u = 0; u < NI; u++) {
+                double s = 0;
+                for (i = 0; i < 9; i++) s += t.A[0][9 * k + i] * J[NI * i + u];
+                jac[NI * (10 + k) + u] = s;
+            }
+    return B7_OK;
+}
+
+/*
+ * b7_gait_touchdown_hessian: the Hessian (18 x 18, symmetric, row-major) in (p, p', p'') of w . rows
+ * (b7_gait_touchdown's rows, w their weights). Every row is linear in the pre-impact rates at a fixed
+ * configuration (corner velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the
+ * lift-off rows A X'+) and X' is linear in p' at fixed p, and no row depends on p'': the (p', p'),
+ * (p'', .) blocks are zero; the p columns are forward differences (step h) of w^T J, (p, p)
+ * symmetrised.
+ */
+b7_status b7_gait_touchdown_hessian(const b7_model *m, const double p[6], const double dp[6], const double ddp[6],
+                                    const double w[18], double h, double *H, char *reason, size_t reason_len)
+{
+    double rows[18], J0[18 * NI], J1[18 * NI], g0[NI], col[6][NI], q[6];
+    int a, b, k, r;
+    b7_status st = b7_gait_touchdown(m, p, dp, ddp, rows, J0, reason, reason_len);
+    if (st != B7_OK) return st;
+    for (a = 0; a < NI; a++) {
+        double s = 0;
+        for (r = 0; r < 18; r++) s += w[r] * J0[NI * r + a];
+        g0[a] = s;
+    }
+    for (k = 0; k < 6; k++) {
+        memcpy(q, p, sizeof q);
+        q[k] += h;
+        st = b7_gait_touchdown(m, q, dp, ddp, rows, J1, reason, reason_len);
+        if (st != B7_OK) return st;
+        for (a = 0; a < NI; a++) {
+            double s = 0;
+            for (r = 0; r < 18; r++) s += w[r] * J1[NI * r + a];
+            col[k][a] = (s - g0[a]) / h;
+        }
+    }
+    memset(H, 0, (size_t)NI * NI * sizeof H[0]);
+    for (a = 0; a < 6; a++) {
+        for (b = 0; b < 6; b++) H[NI * a + b] = 0.5 * (col[a][b] + col[b][a]);
+        for (b = 6; b < NI; b++) H[NI * b + a] = H[NI * a + b] = col[a][b];
+    }
+    return B7_OK;
+}

@@ -185,6 +185,8 @@ def _load():
         "b7_gait_points": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, C.c_int, dp, dp, R, sz]),
         "b7_gait_touchdown_terms": (None, [P(_Model), dp, dp, dp, dp, dp]),
         "b7_gait_hessian": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, dp, C.c_double, dp, R, sz]),
+        "b7_gait_touchdown": (C.c_int, [P(_Model), dp, dp, dp, dp, dp, R, sz]),
+        "b7_gait_touchdown_hessian": (C.c_int, [P(_Model), dp, dp, dp, dp, C.c_double, dp, R, sz]),
     }
     for name, (res, args) in sig.items():
         f = getattr(lib, name)
@@ -523,6 +525,40 @@ class Core:
         H = np.empty((n, 18, 18))
         st = self._lib.b7_gait_hessian(self._mref, n, P.ctypes.data, dP.ctypes.data, ddP.ctypes.data,
                                        nu.ctypes.data, float(h), H.ctypes.data, self._reason, _REASON)
+        self._gait_status(st)
+        return H
+
+    def gait_touchdown(self, p, dp, ddp, jacobian=True):
+        """The touchdown rows of a gait whose step ends at the stance-flat point (p, p', p'') (rad,
+        rad/s, rad/s^2; as :meth:`gait_point`), unscaled (b7_gait_touchdown): right heel and toe -vz,
+        -vz, vx, vx (m/s); heel and toe shares of the impulse onto the right foot flat, the left
+        released (N.s); the left heel's and toe's z velocity after it (m/s); the normal impulses onto
+        the right heel alone and the toe alone (N.s); the right ankle's x and z - hp (m); the
+        relabelled post-impact rates on q1..q6 (rad/s). Returns (rows (18,), Jacobian (18, 18) with
+        respect to (p, p', p'') or None), the derivatives exact."""
+        P, dP, ddP = self._gait_inputs(p, dp, ddp)
+        if P.shape[0] != 1:
+            raise ValueError(f"gait_touchdown takes one point (6 values each), got {P.shape[0]}")
+        rows = np.zeros(18)
+        J = np.zeros((18, 18)) if jacobian else None
+        st = self._lib.b7_gait_touchdown(self._mref, P.ctypes.data, dP.ctypes.data, ddP.ctypes.data, rows.ctypes.data,
+                                         J.ctypes.data if jacobian else None, self._reason, _REASON)
+        self._gait_status(st)
+        return rows, J
+
+    def gait_touchdown_hessian(self, p, dp, ddp, w, h=1e-7):
+        """The Hessian (18, 18) in (p, p', p'') of w . rows of :meth:`gait_touchdown` (w (18,)):
+        forward differences (step h) of the exact Jacobian along p, the blocks that vanish (the rows are
+        linear in p' at fixed p and free of p'') set to 0."""
+        P, dP, ddP = self._gait_inputs(p, dp, ddp)
+        if P.shape[0] != 1:
+            raise ValueError(f"gait_touchdown_hessian takes one point (6 values each), got {P.shape[0]}")
+        w = np.ascontiguousarray(np.asarray(w, dtype=float))
+        if w.shape != (18,):
+            raise ValueError(f"w must have shape (18,), got {w.shape}")
+        H = np.zeros((18, 18))
+        st = self._lib.b7_gait_touchdown_hessian(self._mref, P.ctypes.data, dP.ctypes.data, ddP.ctypes.data,
+                                                 w.ctypes.data, float(h), H.ctypes.data, self._reason, _REASON)
         self._gait_status(st)
         return H
 

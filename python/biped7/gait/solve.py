@@ -2,6 +2,7 @@
 :mod:`.transcription`), or the old Bezier family with SLSQP / the paper's simplex with penalties."""
 from __future__ import annotations
 
+import os as _os
 import time as _time
 
 import numpy as np
@@ -11,6 +12,7 @@ from .common import DEFAULT_LIMITS, GaitInfeasible
 from .dynamics import consistent_impact
 from .problem import _Evaluator, _Problem, _bounds
 from .result import Gait
+from .transcription import solve_ipopt, warm_multipliers
 
 def _polish_eq(ev, z, lo, hi, tol=1e-12, iters=8):
     """Gauss-Newton (least change) steps onto the equality constraints after SLSQP: the
@@ -253,10 +255,152 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
                  knots=prob.t.copy(), objective=prob.cost_kind, costs=costs)
 
 
+def _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine):
+    """IPOPT solves of one start with the refinement: the phases of the dips below a bound between the
+    constraint points join them, the violated rows get 1.5 x their violation as extra slack, up to
+    ``refine`` times, then once more with 10 x ``safety``. Returns (z, info, natural margins on
+    s_fine, rounds [(points, iterations, status)], evaluations)."""
+    nit = 0
+    rounds = []
+    sf = np.full(21, float(safety))
+    warm = None
+    for rnd in range(refine + 2):
+        # a re-solve starts from the last solution and its multipliers (carried to the new points)
+        z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter, warm=warm)
+        nit += int(info.get("n_eval", 0))
+        rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
+        _, _, pp, _, raw = prob.terms(z, s_fine)
+        margins = raw["natural"]
+        bad = _violated_minima(s_fine, pp)
+        if bad.size == 0 or rnd == refine + 1:
+            break
+        # a row violated between the points gets that violation (x1.5) as extra slack, and the
+        # phases of its dips join the constraint points
+        short = np.maximum(-pp.min(axis=0), 0.0)
+        extra = np.zeros(21)
+        np.maximum.at(extra, _ROW_OF_TERM, short[_TERM_OF_ROW_SRC])
+        sf = np.maximum(sf, safety + 1.5 * extra)
+        if rnd == refine:
+            sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
+        # the fine phases where a point constraint is violated join the constraint points
+        s_old = prob.s_pts
+        prob.set_points(np.concatenate([prob.s_pts, bad]))
+        warm = warm_multipliers(info, s_old, prob.s_pts) if info["status"] in (0, 1) else None
+    return z, info, margins, rounds, nit
+
+
+def _run_start(prob, d, make, safety, tol, maxiter, refine, s_fine):
+    """One start (its constraint points set by the caller): (history entry, z or None, points)."""
+    ts, cs = _time.perf_counter(), _time.process_time()
+    try:
+        z = make()
+        z, info, margins, rounds, nit = _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine)
+    except (_core.CoreError, ValueError) as e:
+        return {"start": d, "error": str(e)}, None, None
+    cost = prob.cost_of(z)
+    ok = all(v >= 0 for v in margins.values())
+    msg = info["status_msg"]
+    entry = {"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
+             "status": int(info["status"]), "message": msg.decode() if isinstance(msg, bytes) else str(msg),
+             "time": _time.perf_counter() - ts, "cpu": _time.process_time() - cs, "points": prob.s_pts.tolist()}
+    return entry, np.array(z, copy=True), prob.s_pts.copy()
+
+
+def _starts_serial(run, n, enough, bar):
+    """The starts one after the other until ``enough`` of their entries."""
+    out = []
+    for i in range(n):
+        out.append(run(i))
+        if bar is not None:
+            bar.update()
+        if enough([r[0] for r in out]):
+            break
+    return out
+
+
+def _fork_ok():
+    """Starts may run in forked processes: Linux (fork is safe with the libraries loaded here), and
+    not inside a daemonic process (a Dask or multiprocessing worker, which may not have children)."""
+    import multiprocessing as mp
+    import sys
+    return sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods() \
+        and not mp.current_process().daemon
+
+
+def _n_workers(workers, n, guess):
+    """Processes for the starts: ``workers``, or by default up to 2 (cores allowing) for independent
+    cold starts; 1 (in this process) for a continuation (its first start nearly always succeeds)."""
+    if workers is None:
+        if guess is not None or n < 2:
+            return 1
+        workers = min(2, _os.cpu_count() or 1)
+    workers = min(int(workers), n)
+    return workers if workers > 1 and _fork_ok() else 1
+
+
+def _child(run, i, conn):
+    import traceback
+    try:
+        out = ("ok", run(i))
+    except BaseException as e:           # noqa: BLE001 (re-raised in the parent)
+        out = ("exc", e, traceback.format_exc())
+    try:
+        conn.send(out)
+    except Exception:                    # an exception that does not pickle
+        conn.send(("exc", None, out[2] if out[0] == "exc" else "result did not pickle"))
+    conn.close()
+
+
+def _starts_parallel(run, n, enough, workers, bar):
+    """The starts in up to ``workers`` forked processes at once, the next one started as soon as a
+    process is free; the result is that of :func:`_starts_serial` (the stopping rule is applied to
+    the starts in their order), the starts still running when it is met are terminated."""
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+    ctx = mp.get_context("fork")
+    results, running, nxt = {}, {}, 0
+    try:
+        while True:
+            k = 0
+            while k in results:
+                if enough([results[j][0] for j in range(k + 1)]):
+                    return [results[j] for j in range(k + 1)]
+                k += 1
+            if k == n:
+                return [results[j] for j in range(n)]
+            while len(running) < workers and nxt < n:
+                r, w = ctx.Pipe(duplex=False)
+                p = ctx.Process(target=_child, args=(run, nxt, w), daemon=True)
+                p.start()
+                w.close()
+                running[r] = (nxt, p)
+                nxt += 1
+            for r in wait(list(running)):
+                i, p = running.pop(r)
+                try:
+                    msg = r.recv()
+                except EOFError:
+                    msg = ("exc", None, f"the process of start {i} ended without a result")
+                r.close()
+                p.join()
+                if msg[0] == "exc":
+                    if msg[1] is not None:
+                        raise msg[1]
+                    raise RuntimeError(f"start {i} failed in its process:\n{msg[2]}")
+                results[i] = msg[1]
+                if bar is not None:
+                    bar.update()
+    finally:
+        for r, (i, p) in running.items():
+            p.terminate()
+            p.join()
+            r.close()
+
+
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
-                    maxiter, safety, tol, progress, t0, cost):
+                    maxiter, safety, tol, progress, t0, cost, workers=None):
     from .problem import _Problem
-    from .transcription import SplineProblem, solve_ipopt, warm_multipliers
+    from .transcription import SplineProblem
     prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes, cost)
     s_fine = np.linspace(0.0, 1.0, fine)
     old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
@@ -273,11 +417,6 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
     # feasible ones agree on the cost (1e-3), at most all three: one cold start alone lands in a
     # dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28; RK 0.4: 41.40 against 39.97)
     stop_on_success = guess is not None
-    history, best = [], None
-    iterator = inits
-    if progress:
-        from tqdm import tqdm
-        iterator = tqdm(inits, desc=f"gait {knee} {speed:g} m/s", leave=False)
     # a continuation starts with the neighbour's constraint points (its refinement's too): its dips
     # between the points are where this gait's will be, so the first solve usually needs no re-solve
     # (not its rows' extra slack: inherited from speed to speed it would only grow, and measured 18 %
@@ -287,55 +426,41 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         h = [e for e in getattr(guess, "history", []) if "points" in e]
         if h and len(np.atleast_1d(getattr(guess, "knots", []))) == len(prob.t):
             inherited = h[-1]["points"]
-    for d, make in iterator:
+
+    def run(i):
+        d, make = inits[i]
         prob.set_points(inherited if d == "guess" else [])
-        ts = _time.perf_counter()
-        try:
-            z = make()
-            nit = 0
-            rounds = []
-            sf = np.full(21, float(safety))
-            warm = None
-            for rnd in range(refine + 2):
-                # a re-solve starts from the last solution and its multipliers (carried to the new points)
-                z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter, warm=warm)
-                nit += int(info.get("n_eval", 0))
-                rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
-                _, _, pp, _, raw = prob.terms(z, s_fine)
-                margins = raw["natural"]
-                bad = _violated_minima(s_fine, pp)
-                if bad.size == 0 or rnd == refine + 1:
-                    break
-                # a row violated between the points gets that violation (x1.5) as extra slack, and the
-                # phases of its dips join the constraint points
-                short = np.maximum(-pp.min(axis=0), 0.0)
-                extra = np.zeros(21)
-                np.maximum.at(extra, _ROW_OF_TERM, short[_TERM_OF_ROW_SRC])
-                sf = np.maximum(sf, safety + 1.5 * extra)
-                if rnd == refine:
-                    sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
-                # the fine phases where a point constraint is violated join the constraint points
-                s_old = prob.s_pts
-                prob.set_points(np.concatenate([prob.s_pts, bad]))
-                warm = warm_multipliers(info, s_old, prob.s_pts) if info["status"] in (0, 1) else None
-        except (_core.CoreError, ValueError) as e:
-            history.append({"start": d, "error": str(e)})
-            continue
-        cost = prob.cost_of(z)
-        ok = all(v >= 0 for v in margins.values())
-        history.append({"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
-                        "status": int(info["status"]), "message": info["status_msg"].decode()
-                        if isinstance(info["status_msg"], bytes) else str(info["status_msg"]),
-                        "time": _time.perf_counter() - ts, "points": prob.s_pts.tolist()})
-        key = (not ok, cost if ok else -min(v for v in margins.values()))
-        if best is None or key < best[0]:
-            best = (key, z.copy(), prob.s_pts.copy())
-        if ok and stop_on_success:
-            break         # the first start succeeded: the others only back it up
+        return _run_start(prob, d, make, safety, tol, maxiter, refine, s_fine)
+
+    def enough(entries):
+        """The stopping rule after these starts' entries (in start order)."""
+        if stop_on_success and entries[-1].get("feasible"):
+            return True       # the first start succeeded: the others only back it up
         if default and guess is None:
-            costs = sorted(h["cost"] for h in history if h.get("feasible"))
-            if any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:])):
-                break     # two starts found the same gait: the cheapest found is not one start's accident
+            costs = sorted(h["cost"] for h in entries if h.get("feasible"))
+            # two starts found the same gait: the cheapest found is not one start's accident
+            return any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:]))
+        return False
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(inits), desc=f"gait {knee} {speed:g} m/s", leave=False)
+    try:
+        nw = _n_workers(workers, len(inits), guess)
+        results = _starts_parallel(run, len(inits), enough, nw, bar) if nw > 1 else _starts_serial(run, len(inits), enough, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    history, best = [], None
+    for entry, z, pts in results:
+        history.append(entry)
+        if z is None:
+            continue
+        ok = entry["feasible"]
+        key = (not ok, entry["cost"] if ok else -min(v for v in entry["margins"].values()))
+        if best is None or key < best[0]:
+            best = (key, z, pts)
     if best is None:
         raise GaitInfeasible(f"{knee} at {speed} m/s: every start failed in the core: "
                              f"{history[-1].get('error')}", "core", {})
@@ -351,7 +476,8 @@ def _bezier_guess(old, d):
 
 def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=3, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
-             maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor"):
+             maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor",
+             workers=None):
     """A minimum-torque periodic gait of the knee design at the walking speed.
 
     Parameters
@@ -405,6 +531,12 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
         with the knee torques referred to the knee joint (c Gamma2, c Gamma5; c = r1/(r1 + r2) for RK,
         1 for CK), its own optimisation ('ipopt' only). The gait's ``cost`` is the minimised one,
         ``costs`` holds both.
+    workers : int, optional
+        'ipopt': processes the starts run in at once (forked, Linux; the result is the same as one
+        after the other: the stopping rule is applied to the starts in their order, and starts still
+        running when it is met are stopped). Default: 2 (cores allowing) for the cold starts, 1 for a
+        ``guess``; always 1 inside a daemonic process (a Dask or multiprocessing worker); 1: in this
+        process.
 
     Returns
     -------
@@ -420,10 +552,13 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     speed = _check_request(knee, speed, params, limits, method, starts, degree)
     if cost not in ("motor", "joint") or (cost != "motor" and method != "ipopt"):
         raise ValueError(f"cost = {cost!r}: must be 'motor' or 'joint' ('joint' with method='ipopt')")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, (int, np.integer))
+                                or workers < 1):
+        raise ValueError(f"workers = {workers!r}: must be an integer >= 1 (processes for the starts) or None")
     if method == "ipopt":
         gait, prob = _optimize_ipopt(knee, speed, params, 5 if degree is None else degree, limits, intervals,
                                      nodes, starts, guess, n_out, fine, refine, 300 if maxiter is None else maxiter,
-                                     1e-3 if safety is None else safety, tol, progress, t0, cost)
+                                     1e-3 if safety is None else safety, tol, progress, t0, cost, workers)
         if strict and not gait.feasible:
             raise _infeasible(knee, speed, gait, prob)
         return gait

@@ -279,15 +279,28 @@ class SplineProblem(_Problem):
         S = self._point_rows()
         gp = V @ S.T
         Jp = np.matmul(S @ J, U).reshape(-1, nz)
-        # end rows
-        ge, Jg_u = self._end_rows(V[ie], J[ie])
+        # end rows (b7_gait_touchdown: the same rows as _end_rows, in one core call)
+        ge, Jg_u = self._touchdown(P[ie], dP[ie], ddP[ie])
         Jg = Jg_u @ U[ie]
         Jg[10, 0] -= self.speed                                         # ankle x - v T
         Jg[12:18] -= U[0, 6:12]                                         # - q1..q6 rates at s = 0
         ge[10] -= self.speed * T
         ge[12:18] -= dP[0]
-        self._last = (z.copy(), T, P, dP, ddP, U, V, J, S)
+        self._last = (z.copy(), T, P, dP, ddP, U, V, J, S, Jg_u)
         return cost, np.concatenate([gp.ravel(), ge]), grad, np.vstack([Jp, Jg])
+
+    @property
+    def _td_scale_inv(self):
+        """1 / the scale of each of b7_gait_touchdown's 18 rows in the NLP (the equalities unscaled)."""
+        return 1.0 / np.concatenate([self._end_scale, np.ones(8)])
+
+    def _touchdown(self, p, dp, ddp):
+        """The touchdown rows (scaled as in the NLP, without the equalities' linear parts in T and in
+        the start rates) and their Jacobian w.r.t. the end point's (p, p', p''): :meth:`_end_rows`
+        computed by the core (b7_gait_touchdown)."""
+        rows, J = self.core.gait_touchdown(p, dp, ddp)
+        w = self._td_scale_inv
+        return rows * w, J * w[:, None]
 
     def _end_rows(self, Ve, Je):
         """Touchdown rows at the end point's values Ve (44) and their Jacobian Je (44, 18) w.r.t. its
@@ -350,7 +363,7 @@ class SplineProblem(_Problem):
         z = np.asarray(z, dtype=float)
         if self._last is None or not np.array_equal(self._last[0], z):
             self.nlp(z)
-        _, T, P, dP, ddP, U, V, J, S = self._last
+        _, T, P, dP, ddP, U, V, J, S, Jg = self._last
         n, nz = P.shape[0], z.size
         ie = self.iend
         lam_p = np.asarray(lam[:21 * n]).reshape(n, 21)
@@ -363,21 +376,12 @@ class SplineProblem(_Problem):
         H = self.core.gait_hessian(P, dP, ddP, nu, h)
         JG = J[:, _G:_G + 6]
         H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), self.cw[None, :, None] * JG)
-        # touchdown rows
-        ge, Jg = self._end_rows(V[ie], J[ie])
+        # touchdown rows: every one is linear in the pre-impact rates at a fixed configuration
+        # (corner velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the
+        # lift-off rows A X'+), and X' is linear in p' at fixed p: the (p', p') block is zero, and the
+        # p columns (forward differences of the exact Jacobian, b7_gait_touchdown_hessian) give the rest
         g_e = lam_e @ Jg
-        # every touchdown row is linear in the pre-impact rates at a fixed configuration (corner
-        # velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the lift-off
-        # rows A X'+), and X' is linear in p' at fixed p: the (p', p') block is zero, and the p
-        # columns (forward differences of the exact Jacobian) give the rest
-        He = np.zeros((18, 18))
-        for k in range(6):
-            Pk = P[ie].copy()
-            Pk[k] += h
-            Vk, Jk = self.core.gait_point(Pk, dP[ie], ddP[ie], jacobian=True, corner_rates=True)
-            He[:, k] = lam_e @ (self._end_rows(Vk, Jk)[1] - Jg) / h
-        He[:6, 6:] = He[6:, :6].T
-        He[:6, :6] = (He[:6, :6] + He[:6, :6].T) / 2
+        He = self.core.gait_touchdown_hessian(P[ie], dP[ie], ddP[ie], lam_e * self._td_scale_inv, h)
         H[ie] += He
         g_u[ie] += g_e
         g_u[0, 6:12] -= lam_e[12:18]          # the periodicity rows' - p'(0): linear in u, curved in T
@@ -577,6 +581,12 @@ def warm_multipliers(info, s_old, s_new):
     return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
 
 
+# MUMPS without its scaling and the permutation of its matching (ICNTL 8 and 6): the rows are scaled
+# here already, and both cost about a sixth of IPOPT's time per iteration (measured: CK 0.4 + RK 0.6
+# m/s, 62 iterations, 1.41 -> 1.17 s CPU; the same minima, iterations within a few over CK/RK 0.2-0.6)
+IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
+
+
 def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
                 options=None):
     """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations).
@@ -594,7 +604,7 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
                  ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
                  ("mu_strategy", "adaptive"), ("sb", "yes"), ("print_timing_statistics", "yes" if print_level >= 5 else "no"), ("limited_memory_max_history", 20))):
         nlp.add_option(k, v)
-    for k, v in (options or {}).items():
+    for k, v in dict(IPOPT_OPTIONS, **(options or {})).items():
         nlp.add_option(k, v)
     if warm is None:
         z, info = nlp.solve(np.clip(z0, lb, ub))
