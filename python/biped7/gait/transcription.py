@@ -525,20 +525,19 @@ class _IpoptAdapter:
         nc = prob.nc
         E3 = prob.E.reshape(6, nc, -1)
         nzb = (np.abs(prob.B[0]) + np.abs(prob.B[1]) + np.abs(prob.B[2])) > 0      # (n, nc)
-        rows, cols = [], []
-        for i in range(n):
-            dep = np.zeros(nz, bool)
-            dep[0] = True
-            dep[1:] = np.einsum("cjk,j->k", E3, nzb[i].astype(float)) > 0
-            cidx = np.nonzero(dep)[0]
-            for r in range(21):
-                rows.append(np.full(cidx.size, 21 * i + r))
-                cols.append(cidx)
-        m0 = 21 * n
-        for r in range(18):
-            rows.append(np.full(nz, m0 + r))
-            cols.append(np.arange(nz))
-        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        dep = np.einsum("cjk,ij->ik", E3, nzb.astype(float)) > 0                   # (n, nz - 1)
+        dep = np.column_stack([np.ones(n, bool), dep])                               # T: every point
+        cnt = dep.sum(axis=1)
+        pr = np.repeat(np.arange(n), 21 * cnt)
+        rows = 21 * pr + np.concatenate([np.repeat(np.arange(21), c) for c in cnt])
+        cols = np.concatenate([np.tile(np.nonzero(d)[0], 21) for d in dep])
+        # the touchdown rows dense (their true pattern, the end point's and the start rates'
+        # coefficients and T, made MUMPS slower: 14 -> 21 ms an iteration, CK 0.4 + RK 0.6 m/s)
+        self.rows = np.concatenate([rows, np.repeat(21 * n + np.arange(18), nz)])
+        self.cols = np.concatenate([cols, np.tile(np.arange(nz), 18)])
+        # the Hessian dense (its lower triangle): its true pattern (T with everything, the points'
+        # cliques of coefficients: 3030 of 4656 entries) made MUMPS slower too, 15 -> 26 ms
+        self.hrows, self.hcols = np.tril_indices(nz)
 
     def _eval(self, z):
         if self._z is None or not np.array_equal(z, self._z):
@@ -563,12 +562,12 @@ class _IpoptAdapter:
         return self.rows, self.cols
 
     def hessianstructure(self):
-        return np.tril_indices(self.prob.nz)
+        return self.hrows, self.hcols
 
     def hessian(self, z, lagrange, obj_factor):
         self.n_hess += 1
         H = self.prob.hessian(z, lagrange, obj_factor / self.cs)
-        return H[np.tril_indices(self.prob.nz)]
+        return H[self.hrows, self.hcols]
 
 
 def warm_multipliers(info, s_old, s_new):
@@ -581,10 +580,14 @@ def warm_multipliers(info, s_old, s_new):
     return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
 
 
+# Chosen by measurement (CK and RK at 0.2, 0.4, 0.6 m/s from the first default start; the same minima):
 # MUMPS without its scaling and the permutation of its matching (ICNTL 8 and 6): the rows are scaled
-# here already, and both cost about a sixth of IPOPT's time per iteration (measured: CK 0.4 + RK 0.6
-# m/s, 62 iterations, 1.41 -> 1.17 s CPU; the same minima, iterations within a few over CK/RK 0.2-0.6)
-IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
+# here already, and both cost about a sixth of IPOPT's time per iteration (CK 0.4 + RK 0.6 m/s, 62
+# iterations, 1.41 -> 1.17 s CPU); IPOPT's gradient-based scaling capped at 5 instead of 100 (rows and
+# cost whose gradients exceed it are scaled down; constr_viol_tol still holds unscaled): 277 -> 190
+# iterations of the first solves (1: 209, 3: 207, 10: 192, 20: 243, 1000: 349), and every default
+# call of the six needs two starts instead of two or three
+IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0, "nlp_scaling_max_gradient": 5.0}
 
 
 def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
