@@ -177,8 +177,8 @@ def _daemon_fork_ok(conn):
 
 
 def test_starts_stay_in_a_daemonic_worker():
-    """Inside a daemonic process (a Dask or multiprocessing worker, which may not have children) the
-    starts run in that process."""
+    """Inside a daemonic process (a Dask or multiprocessing worker, which may not have children), or
+    off the main thread, the starts run in that process."""
     import multiprocessing as mp
     from biped7.gait.solve import _n_workers
     ctx = mp.get_context("fork")
@@ -189,6 +189,12 @@ def test_starts_stay_in_a_daemonic_worker():
     p.join()
     assert _n_workers(None, 3, None) == min(2, __import__("os").cpu_count())
     assert _n_workers(None, 3, object()) == 1 and _n_workers(4, 2, None) == 2
+    import threading
+    out = []
+    t = threading.Thread(target=lambda: out.append(_n_workers(2, 3, None)))
+    t.start()
+    t.join()
+    assert out == [1]                      # off the main thread (a threaded Dask worker): no fork
 
 
 def test_nlp_gradient_jacobian_and_hessian_against_differences():

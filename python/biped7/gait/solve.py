@@ -319,12 +319,14 @@ def _starts_serial(run, n, enough, bar):
 
 
 def _fork_ok():
-    """Starts may run in forked processes: Linux (fork is safe with the libraries loaded here), and
-    not inside a daemonic process (a Dask or multiprocessing worker, which may not have children)."""
+    """Starts may run in forked processes: on Linux (fork is safe with the libraries loaded here), from
+    the main thread (a task of a threaded Dask worker stays in its thread: a fork copies one thread
+    only), and not inside a daemonic process (a Dask or multiprocessing worker may not have children)."""
     import multiprocessing as mp
     import sys
+    import threading
     return sys.platform.startswith("linux") and "fork" in mp.get_all_start_methods() \
-        and not mp.current_process().daemon
+        and not mp.current_process().daemon and threading.current_thread() is threading.main_thread()
 
 
 def _n_workers(workers, n, guess):
@@ -535,8 +537,8 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
         'ipopt': processes the starts run in at once (forked, Linux; the result is the same as one
         after the other: the stopping rule is applied to the starts in their order, and starts still
         running when it is met are stopped). Default: 2 (cores allowing) for the cold starts, 1 for a
-        ``guess``; always 1 inside a daemonic process (a Dask or multiprocessing worker); 1: in this
-        process.
+        ``guess``; always 1 inside a daemonic process (a Dask or multiprocessing worker) or off the main
+        thread; 1: in this process.
 
     Returns
     -------

@@ -580,14 +580,15 @@ def warm_multipliers(info, s_old, s_new):
     return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
 
 
-# Chosen by measurement (CK and RK at 0.2, 0.4, 0.6 m/s from the first default start; the same minima):
 # MUMPS without its scaling and the permutation of its matching (ICNTL 8 and 6): the rows are scaled
-# here already, and both cost about a sixth of IPOPT's time per iteration (CK 0.4 + RK 0.6 m/s, 62
-# iterations, 1.41 -> 1.17 s CPU); IPOPT's gradient-based scaling capped at 5 instead of 100 (rows and
-# cost whose gradients exceed it are scaled down; constr_viol_tol still holds unscaled): 277 -> 190
-# iterations of the first solves (1: 209, 3: 207, 10: 192, 20: 243, 1000: 349), and every default
-# call of the six needs two starts instead of two or three
-IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0, "nlp_scaling_max_gradient": 5.0}
+# here already, and both cost about a sixth of IPOPT's time per iteration (measured: CK 0.4 + RK 0.6
+# m/s, 62 iterations, 1.41 -> 1.17 s CPU; the same minima at 0.2-0.6 and 1.0 m/s). Measured and
+# not taken: IPOPT's gradient-based scaling capped lower (5 instead of 100: 277 -> 190 iterations at
+# 0.2-0.6 m/s, but at 1.0 and 1.5 m/s every start then lands in a dearer minimum, RK 1.5 m/s 5592
+# against 2775), warm-start pushes of 1e-3..1e-8 (no better over the six: 117-214 re-solve iterations
+# against 142 at 1e-4), other barrier oracles and globalizations.
+WARM_PUSH = 1e-4
+IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
 
 
 def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
@@ -614,7 +615,7 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
     else:
         for k in ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
                   "warm_start_slack_bound_frac", "warm_start_mult_bound_push"):
-            nlp.add_option(k, 1e-4)
+            nlp.add_option(k, WARM_PUSH)
         nlp.add_option("warm_start_init_point", "yes")
         z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=warm[0], zl=warm[1], zu=warm[2])
     info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
