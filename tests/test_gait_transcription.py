@@ -87,30 +87,6 @@ def test_gait_point_refuses_nan():
         Core("RK").gait_point([0, 0, np.nan, 0, 0, 0], np.zeros(6), np.zeros(6))
 
 
-def test_impact_derivatives_are_the_core_impact_and_its_derivative():
-    core = Core("RK")
-    rng = np.random.default_rng(5)
-    X = np.zeros(9)
-    X[1:7] = [-0.3, -0.25, 0.3, 0.1, 0.0, -0.05]
-    Xm = rng.standard_normal(9)
-    for kind, cols in (("flat", slice(3, 6)), ("heel", slice(3, 5)), ("toe", slice(3, 5))):
-        Xp, lam, dXp, dlam = TR.impact_derivatives(core, X, Xm, 1, kind)
-        Xp_core, imp = core.impact(X, Xm, "none", kind)
-        assert np.allclose(Xp, Xp_core, atol=1e-12) and np.allclose(lam, imp[cols], atol=1e-10)
-        h = 1e-6
-        for j in range(6):
-            e = np.zeros(9)
-            e[j + 1] = h
-            a, b = core.impact(X + e, Xm, "none", kind), core.impact(X - e, Xm, "none", kind)
-            assert np.allclose(dXp[0][:, j], (a[0] - b[0]) / (2 * h), atol=1e-6)
-            assert np.allclose(dlam[0][:, j], (a[1][cols] - b[1][cols]) / (2 * h), atol=1e-5)
-        for j in range(9):
-            e = np.zeros(9)
-            e[j] = h
-            a, b = core.impact(X, Xm + e, "none", kind), core.impact(X, Xm - e, "none", kind)
-            assert np.allclose(dXp[1][:, j], (a[0] - b[0]) / (2 * h), atol=1e-6)
-
-
 @pytest.mark.parametrize("knee", ["CK", "RK"])
 def test_touchdown_rows_in_the_core_are_the_impacts_and_their_derivatives(knee):
     """b7_gait_touchdown: its rows are the core's own impacts (b7_impact: the right foot flat with

@@ -484,10 +484,6 @@ b7_status b7_gait_points(const b7_model *m, int n, const double *P, const double
  * the (p', p') block exact second differences (V is quadratic in p'), the p'' blocks from linearity. */
 b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const double *dP, const double *ddP,
                           const double *nu, double h, double *H, char *reason, size_t reason_len);
-/* D and the contact rows (right flat, heel, toe; left heel, toe) at X with their exact derivatives
- * along q1..q6: D (81), dD (6 x 81), A (5 x 27, zero-padded rows), dA (5 x 6 x 27). */
-void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D, double *dD, double *A,
-                             double *dA);
 /* The touchdown rows of a gait at its end point (p, p', p'' as b7_gait_point; the right foot about
  * to land flat), unscaled: right heel and toe -vz, -vz, vx, vx; heel and toe shares of the impulse
  * onto the right foot flat (left released); the left heel's and toe's z velocity after it; the

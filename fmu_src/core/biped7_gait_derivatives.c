@@ -444,34 +444,6 @@ b7_status b7_gait_hessian(const b7_model *m, int n, const double *P, const doubl
     return B7_OK;
 }
 
-/*
- * b7_gait_touchdown_terms: what the touchdown rows (impact, lift-off, landing order) need at the
- * pre-impact configuration X, in one call: D(X) (81) and its exact derivatives along q1..q6 (6 x 81;
- * a line that moves X alone: 2 stencil points are exact), and the rows A (3 x 9, zero-padded) of the
- * contacts (right flat, right heel, right toe, left heel, left toe) with their derivatives along
- * q1..q6 (5 x 6 x 27).
- */
-void b7_gait_touchdown_terms(const b7_model *m, const double X[B7_NX], double *D, double *dD, double *A,
-                             double *dA)
-{
-    static const double zero[B7_NX] = {0};
-    static const int foot[5] = {B7_RIGHT, B7_RIGHT, B7_RIGHT, B7_LEFT, B7_LEFT};
-    static const b7_contact kind[5] = {B7_FLAT, B7_HEEL, B7_TOE, B7_HEEL, B7_TOE};
-    double H[9], Q[9], ad[3], c[3];
-    int j, k;
-    b7_dynamics_terms(m, X, zero, D, H, Q);
-    memset(A, 0, 5 * 27 * sizeof A[0]);
-    memset(dA, 0, 5 * 6 * 27 * sizeof dA[0]);
-    for (k = 0; k < 5; k++) b7_contact_rows(m, foot[k], kind[k], X, zero, A + 27 * k, ad, c);
-    for (j = 0; j < 6; j++) {
-        double e[B7_NX] = {0};
-        e[j + 1] = 1;
-        b7_dynamics_terms_dir(m, X, zero, e, zero, 2, dD + 81 * j, NULL, NULL, NULL, 0);
-        for (k = 0; k < 5; k++)
-            b7_contact_rows_dir(m, foot[k], kind[k], X, zero, e, NULL, dA + 27 * (6 * k + j), NULL, NULL);
-    }
-}
-
 /* ---- the touchdown rows ----------------------------------------------------------------------- */
 
 #define TD_MAX 12       /* 9 velocities + at most 3 impulses */

@@ -183,7 +183,6 @@ def _load():
         # the gait optimiser's point function and its Jacobian (biped7_gait_derivatives.c)
         "b7_gait_point": (C.c_int, [P(_Model), dp, dp, dp, C.c_int, dp, dp, R, sz]),
         "b7_gait_points": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, C.c_int, dp, dp, R, sz]),
-        "b7_gait_touchdown_terms": (None, [P(_Model), dp, dp, dp, dp, dp]),
         "b7_gait_hessian": (C.c_int, [P(_Model), C.c_int, dp, dp, dp, dp, C.c_double, dp, R, sz]),
         "b7_gait_touchdown": (C.c_int, [P(_Model), dp, dp, dp, dp, dp, R, sz]),
         "b7_gait_touchdown_hessian": (C.c_int, [P(_Model), dp, dp, dp, dp, C.c_double, dp, R, sz]),

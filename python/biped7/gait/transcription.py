@@ -19,24 +19,24 @@ constraint points and the solve is repeated from its solution.
 **Derivatives.** Every point value (X, X', X'', Gamma, F, swing corners) and its exact Jacobian with
 respect to (p, p', p'') comes from the C core (``Core.gait_points``, b7_gait_point); the chain rule
 through the spline basis is linear algebra here. The impact map Xd+ = Xd- + D^-1 A^T Lambda,
-A Xd+ = 0 is differentiated through its KKT system with the core's exact directional derivatives of
-D and A (one core call per evaluation: ``b7_gait_touchdown_terms``). Every point is evaluated in one
-core call (``b7_gait_points``).
+A Xd+ = 0 is differentiated through its KKT system with the exact derivatives of D and A: the touchdown
+rows and their Jacobian are one core call (``b7_gait_touchdown``). Every point is evaluated in one
+core call (``b7_gait_points``), each with its trigonometry once (two-point stencils along each
+coordinate's line are exact: the terms are quadratic along it).
 
 **Hessian.** IPOPT gets the Hessian of the Lagrangian (its limited-memory quasi-Newton approximation
 did not converge in 500 iterations where this one takes ~30-60). Per point (``b7_gait_hessian``, one
 core call for all points): V is linear in p'' with a slope depending on p alone and exactly quadratic
-in p', so the (p', p') block is an exact second difference of the values, the p'' blocks follow from
-linearity, and only the six p columns are forward differences of the exact Jacobian; the cost's
-Gauss-Newton term is added exactly. The touchdown rows' Hessian: forward differences of their exact
-Jacobian in the end point's (p, p').
+in p', so the (p', p') block is an exact second difference of its quadratic part, the p'' blocks follow
+from linearity, and only the six p columns are forward differences of the exact gradient nu^T J (through
+the adjoint of the point's square system, without J); the cost's Gauss-Newton term is added exactly.
+The touchdown rows' Hessian (``b7_gait_touchdown_hessian``): forward differences of their exact
+Jacobian along the end point's p.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .common import _P
-from .dynamics import _split
 from .problem import _Problem
 
 _SWAP6 = np.array([3, 2, 1, 0, 4, 5])      # q1..q6 at s = 0 from q1..q6 at s = 1: q4, q3, q2, q1, (q0 = 0), q6
@@ -118,7 +118,6 @@ class SplineProblem(_Problem):
         self.s_cost = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
         self.w_cost = np.tile(w / 2 / N, N)
         self.set_points([])
-        self.raw = _Raw(self.core)
 
     # ---- points ----------------------------------------------------------------------------
     def set_points(self, s_extra):
@@ -295,62 +294,14 @@ class SplineProblem(_Problem):
         return 1.0 / np.concatenate([self._end_scale, np.ones(8)])
 
     def _touchdown(self, p, dp, ddp):
-        """The touchdown rows (scaled as in the NLP, without the equalities' linear parts in T and in
-        the start rates) and their Jacobian w.r.t. the end point's (p, p', p''): :meth:`_end_rows`
-        computed by the core (b7_gait_touchdown)."""
+        """The touchdown rows at the end point (b7_gait_touchdown: landing velocity and scuff, the
+        impact's heel and toe impulses, lift-off, landing order, then the equalities: the right ankle
+        at (d, hp) and the relabelled post-impact rates on q1..q6), scaled as in the NLP, without the
+        equalities' linear parts in T and in the start rates (added by the caller), and their
+        Jacobian (18, 18) w.r.t. the end point's (p, p', p'')."""
         rows, J = self.core.gait_touchdown(p, dp, ddp)
         w = self._td_scale_inv
         return rows * w, J * w[:, None]
-
-    def _end_rows(self, Ve, Je):
-        """Touchdown rows at the end point's values Ve (44) and their Jacobian Je (44, 18) w.r.t. its
-        (p, p', p''): 10 inequalities (scaled), then the equalities without their linear parts in T
-        and in the start rates (added by the caller): ankle x, ankle z - hp, relabelled Xd+ on q1..q6.
-        Returns (values (18,), Jacobian (18, 18))."""
-        core, p = self.core, self.params
-        Xe, Xde = Ve[_X:_X + 9], Ve[_XD:_XD + 9]
-        dXe, dXde = Je[_X:_X + 9], Je[_XD:_XD + 9]
-        vel, dvel = Ve[_CV:_CV + 4], Je[_CV:_CV + 4]                   # heel vx vz, toe vx vz
-        rows = [-vel[1], -vel[3], vel[0], vel[2]]                      # landing velocity, scuff
-        jrows = [-dvel[1], -dvel[3], dvel[0], dvel[2]]
-        # impact, right flat, left released
-        raw = self.raw
-        D, dDs, td = raw.touchdown(Xe)
-        terms = (D, dDs)
-        Xp, lam, dXp, dlam = impact_derivatives(core, Xe, Xde, 1, "flat", raw, terms, td[(1, "flat")])
-        dXp_u = dXp[0] @ dXe[1:7] + dXp[1] @ dXde
-        dlam_u = dlam[0] @ dXe[1:7] + dlam[1] @ dXde
-        heel, toe = _split(lam, p)
-        toe_row = np.array([-p["hp"], p["lp"], 1.0]) / p["Lp"]      # toe = (My - hp Px + lp Pz)/Lp
-        heel_row = np.array([0.0, 1.0, 0.0]) - toe_row
-        rows += [heel, toe]
-        jrows += [heel_row @ dlam_u, toe_row @ dlam_u]
-        # lift-off: rear corners' z velocity after the impact
-        for corner in ("heel", "toe"):
-            A, dAs = td[(0, corner)]
-            dv = A[1] @ dXp_u
-            for j in range(6):
-                dv = dv + (dAs[j][1] @ Xp) * dXe[j + 1]
-            rows.append(float(A[1] @ Xp))
-            jrows.append(dv)
-        # landing order: the right heel alone / toe alone, normal impulse
-        for corner in ("heel", "toe"):
-            _, lam1, _, dl1 = impact_derivatives(core, Xe, Xde, 1, corner, raw, terms, td[(1, corner)])
-            rows.append(lam1[1])
-            jrows.append(dl1[0][1] @ dXe[1:7] + dl1[1][1] @ dXde)
-        sc = self._end_scale
-        rows = list(np.array(rows) / sc)
-        jrows = list(np.array(jrows) / sc[:, None])
-        # equalities: right ankle at (d, hp); relabelled Xd+ = Xd(0) on q1..q6
-        A, _, c = core.contact_rows(1, "flat", Xe, Xde)
-        rows += [c[0], c[1] - p["hp"]]
-        jrows += [A[0] @ dXe, A[1] @ dXe]
-        from .common import _SWAP
-        Xps, dXps = Xp[_SWAP], dXp_u[_SWAP]
-        for i in _P:
-            rows.append(Xps[i])
-            jrows.append(dXps[i])
-        return np.array(rows), np.array(jrows)
 
     def hessian(self, z, lam, sigma, h=1e-7):
         """The Hessian of the Lagrangian sigma cost + lam . g at z (dense, nz x nz).
@@ -394,123 +345,6 @@ class SplineProblem(_Problem):
         Hz[0, :] += cross
         Hz[:, 0] += cross
         return Hz
-
-class _Raw:
-    """The core's D and contact rows and their directional derivatives through raw ctypes calls
-    with pre-allocated buffers (the touchdown rows call them ~40 times per evaluation)."""
-
-    def __init__(self, core):
-        import ctypes as C
-        from .. import core as _core
-        lib = C.CDLL(str(_core.library_path()))
-        dp, ci = C.c_void_p, C.c_int
-        lib.b7_dynamics_terms.restype = None
-        lib.b7_dynamics_terms.argtypes = [dp] * 6
-        lib.b7_dynamics_terms_dir.restype = ci
-        lib.b7_dynamics_terms_dir.argtypes = [dp] * 5 + [ci, dp, dp, dp, C.c_char_p, C.c_size_t]
-        lib.b7_contact_rows.restype = ci
-        lib.b7_contact_rows.argtypes = [dp, ci, ci] + [dp] * 5
-        lib.b7_contact_rows_dir.restype = ci
-        lib.b7_contact_rows_dir.argtypes = [dp, ci, ci] + [dp] * 7
-        self.lib = lib
-        self.core = core            # keeps the model alive
-        self.m = core.model_address
-        self.reason = C.create_string_buffer(512)
-        self.b = {k: np.zeros(n) for k, n in (("X", 9), ("Xd", 9), ("dX", 9), ("dXd", 9), ("D", 81), ("dD", 81),
-                                              ("A", 27), ("dA", 27), ("ad", 3), ("c", 3), ("H", 9), ("Q", 9))}
-        self.p = {k: v.ctypes.data for k, v in self.b.items()}
-        lib.b7_gait_touchdown_terms.restype = None
-        lib.b7_gait_touchdown_terms.argtypes = [dp] * 6
-        self.t = {"X": np.zeros(9), "D": np.zeros((9, 9)), "dD": np.zeros((6, 9, 9)), "A": np.zeros((5, 3, 9)),
-                  "dA": np.zeros((5, 6, 3, 9))}
-        self.pt = {k: v.ctypes.data for k, v in self.t.items()}
-        self.kinds = _core.CONTACTS
-
-    TOUCHDOWN = ((1, "flat"), (1, "heel"), (1, "toe"), (0, "heel"), (0, "toe"))
-
-    def touchdown(self, X):
-        """One core call (b7_gait_touchdown_terms): D(X), its derivatives along q1..q6, and the rows and
-        their derivatives of the contacts in TOUCHDOWN. Returns (D, [dD_j], {(foot, kind): (A, [dA_j])})."""
-        t = self.t
-        t["X"][:] = X
-        self.lib.b7_gait_touchdown_terms(self.m, self.pt["X"], self.pt["D"], self.pt["dD"], self.pt["A"], self.pt["dA"])
-        D, dD, A, dA = t["D"].copy(), t["dD"].copy(), t["A"].copy(), t["dA"].copy()
-        rows = {}
-        for k, key in enumerate(self.TOUCHDOWN):
-            r = 3 if key[1] == "flat" else 2
-            rows[key] = (A[k, :r], list(dA[k, :, :r]))
-        return D, list(dD), rows
-
-    def D(self, X):
-        b, p = self.b, self.p
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        self.lib.b7_dynamics_terms(self.m, p["X"], p["Xd"], p["D"], p["H"], p["Q"])
-        return b["D"].reshape(9, 9).copy()
-
-    def _line(self, X, j):
-        """Load X, Xd = 0 and the direction dX = e_j, dXd = 0 into the buffers."""
-        b = self.b
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        b["dX"][:] = 0.0
-        b["dX"][j] = 1.0
-        b["dXd"][:] = 0.0
-
-    def dD(self, X, j):
-        """dD along dX = e_j (q_j)."""
-        b, p = self.b, self.p
-        self._line(X, j)
-        st = self.lib.b7_dynamics_terms_dir(self.m, p["X"], p["Xd"], p["dX"], p["dXd"], 6, p["dD"], None, None,
-                                            self.reason, 512)
-        if st != 0:
-            raise ValueError(self.reason.value.decode())
-        return b["dD"].reshape(9, 9).copy()
-
-    def rows(self, foot, kind, X):
-        b, p = self.b, self.p
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        r = self.lib.b7_contact_rows(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["A"], p["ad"], p["c"])
-        return b["A"][:9 * r].reshape(r, 9).copy()
-
-    def drows(self, foot, kind, X, j):
-        """dA along dX = e_j."""
-        b, p = self.b, self.p
-        self._line(X, j)
-        r = self.lib.b7_contact_rows_dir(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["dX"], p["dXd"],
-                                         p["dA"], p["ad"], p["c"])
-        return b["dA"][:9 * r].reshape(r, 9).copy()
-
-
-def impact_derivatives(core, X, Xm, foot, kind, raw=None, terms=None, rows=None):
-    """The plastic impact onto one foot's contact (the other released): Xd+ (9), the impulse (rows),
-    and their exact derivatives: ((dXp/dX[q1..q6] (9, 6), dXp/dXm (9, 9)), (dlam/dX (r, 6),
-    dlam/dXm (r, 9))). The impact solves [D, -A^T; A, 0] [Xd+; lam] = [D Xd-; 0] (the core's b7_impact);
-    its derivatives solve the same matrix with the core's exact dD and dA."""
-    raw = raw or _Raw(core)
-    D, dDs = terms if terms is not None else inertia_derivatives(raw, X)
-    A, dAs = rows if rows is not None else (raw.rows(foot, kind, X), [raw.drows(foot, kind, X, j + 1) for j in range(6)])
-    r = A.shape[0]
-    K = np.zeros((9 + r, 9 + r))
-    K[:9, :9], K[:9, 9:], K[9:, :9] = D, -A.T, A
-    rhs = np.concatenate([D @ Xm, np.zeros(r)])
-    sol = np.linalg.solve(K, rhs)
-    Xp, lam = sol[:9], sol[9:]
-    R = np.zeros((9 + r, 6 + 9))
-    for j in range(6):
-        dD, dA = dDs[j], dAs[j]
-        R[:9, j] = -dD @ (Xp - Xm) + dA.T @ lam
-        R[9:, j] = -dA @ Xp
-    R[:9, 6:] = D
-    dsol = np.linalg.solve(K, R)
-    return Xp, lam, (dsol[:9, :6], dsol[:9, 6:]), (dsol[9:, :6], dsol[9:, 6:])
-
-
-def inertia_derivatives(raw, X):
-    """D(X) and its exact derivatives along q1..q6 (a list of six 9x9), shared by the impacts at X."""
-    return raw.D(X), [raw.dD(X, j + 1) for j in range(6)]
-
 
 class _IpoptAdapter:
     """cyipopt's problem interface over :meth:`SplineProblem.nlp`, one evaluation per point z."""
