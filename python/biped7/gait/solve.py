@@ -353,10 +353,13 @@ def _child(run, i, conn):
     conn.close()
 
 
-def _starts_parallel(run, n, enough, workers, bar):
-    """The starts in up to ``workers`` forked processes at once, the next one started as soon as a
-    process is free; the result is that of :func:`_starts_serial` (the stopping rule is applied to
-    the starts in their order), the starts still running when it is met are terminated."""
+def _starts_parallel(run, n, enough, workers, bar, eager=False):
+    """The starts in up to ``workers`` forked processes at once; the result is that of
+    :func:`_starts_serial` (the stopping rule is applied to the starts in their order), the starts
+    still running when it is met are terminated. The next starts begin when the running ones have all
+    finished and the rule asks for more (``eager``: as soon as a process is free, when every start runs
+    anyway): a start begun on speculation competes for the cores with the ones the rule is waiting for
+    (measured at load 4.5 on 2 cores: CK 0.4 m/s 2.11 s wall against 1.85 s in one process)."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
     ctx = mp.get_context("fork")
@@ -370,7 +373,7 @@ def _starts_parallel(run, n, enough, workers, bar):
                 k += 1
             if k == n:
                 return [results[j] for j in range(n)]
-            while len(running) < workers and nxt < n:
+            while len(running) < workers and nxt < n and (eager or nxt < workers or not running):
                 r, w = ctx.Pipe(duplex=False)
                 p = ctx.Process(target=_child, args=(run, nxt, w), daemon=True)
                 p.start()
@@ -450,7 +453,9 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         bar = tqdm(total=len(inits), desc=f"gait {knee} {speed:g} m/s", leave=False)
     try:
         nw = _n_workers(workers, len(inits), guess)
-        results = _starts_parallel(run, len(inits), enough, nw, bar) if nw > 1 else _starts_serial(run, len(inits), enough, bar)
+        every = not stop_on_success and not default      # explicit starts: every one is solved
+        results = _starts_parallel(run, len(inits), enough, nw, bar, every) if nw > 1 \
+            else _starts_serial(run, len(inits), enough, bar)
     finally:
         if bar is not None:
             bar.close()
