@@ -19,24 +19,24 @@ constraint points and the solve is repeated from its solution.
 **Derivatives.** Every point value (X, X', X'', Gamma, F, swing corners) and its exact Jacobian with
 respect to (p, p', p'') comes from the C core (``Core.gait_points``, b7_gait_point); the chain rule
 through the spline basis is linear algebra here. The impact map Xd+ = Xd- + D^-1 A^T Lambda,
-A Xd+ = 0 is differentiated through its KKT system with the core's exact directional derivatives of
-D and A (one core call per evaluation: ``b7_gait_touchdown_terms``). Every point is evaluated in one
-core call (``b7_gait_points``).
+A Xd+ = 0 is differentiated through its KKT system with the exact derivatives of D and A: the touchdown
+rows and their Jacobian are one core call (``b7_gait_touchdown``). Every point is evaluated in one
+core call (``b7_gait_points``), each with its trigonometry once (two-point stencils along each
+coordinate's line are exact: the terms are quadratic along it).
 
 **Hessian.** IPOPT gets the Hessian of the Lagrangian (its limited-memory quasi-Newton approximation
 did not converge in 500 iterations where this one takes ~30-60). Per point (``b7_gait_hessian``, one
 core call for all points): V is linear in p'' with a slope depending on p alone and exactly quadratic
-in p', so the (p', p') block is an exact second difference of the values, the p'' blocks follow from
-linearity, and only the six p columns are forward differences of the exact Jacobian; the cost's
-Gauss-Newton term is added exactly. The touchdown rows' Hessian: forward differences of their exact
-Jacobian in the end point's (p, p').
+in p', so the (p', p') block is an exact second difference of its quadratic part, the p'' blocks follow
+from linearity, and only the six p columns are forward differences of the exact gradient nu^T J (through
+the adjoint of the point's square system, without J); the cost's Gauss-Newton term is added exactly.
+The touchdown rows' Hessian (``b7_gait_touchdown_hessian``): forward differences of their exact
+Jacobian along the end point's p.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .common import _P
-from .dynamics import _split
 from .problem import _Problem
 
 _SWAP6 = np.array([3, 2, 1, 0, 4, 5])      # q1..q6 at s = 0 from q1..q6 at s = 1: q4, q3, q2, q1, (q0 = 0), q6
@@ -118,7 +118,6 @@ class SplineProblem(_Problem):
         self.s_cost = ((np.arange(N)[:, None] + (x[None] + 1) / 2) / N).ravel()
         self.w_cost = np.tile(w / 2 / N, N)
         self.set_points([])
-        self.raw = _Raw(self.core)
 
     # ---- points ----------------------------------------------------------------------------
     def set_points(self, s_extra):
@@ -279,65 +278,30 @@ class SplineProblem(_Problem):
         S = self._point_rows()
         gp = V @ S.T
         Jp = np.matmul(S @ J, U).reshape(-1, nz)
-        # end rows
-        ge, Jg_u = self._end_rows(V[ie], J[ie])
+        # end rows (b7_gait_touchdown: the same rows as _end_rows, in one core call)
+        ge, Jg_u = self._touchdown(P[ie], dP[ie], ddP[ie])
         Jg = Jg_u @ U[ie]
         Jg[10, 0] -= self.speed                                         # ankle x - v T
         Jg[12:18] -= U[0, 6:12]                                         # - q1..q6 rates at s = 0
         ge[10] -= self.speed * T
         ge[12:18] -= dP[0]
-        self._last = (z.copy(), T, P, dP, ddP, U, V, J, S)
+        self._last = (z.copy(), T, P, dP, ddP, U, V, J, S, Jg_u)
         return cost, np.concatenate([gp.ravel(), ge]), grad, np.vstack([Jp, Jg])
 
-    def _end_rows(self, Ve, Je):
-        """Touchdown rows at the end point's values Ve (44) and their Jacobian Je (44, 18) w.r.t. its
-        (p, p', p''): 10 inequalities (scaled), then the equalities without their linear parts in T
-        and in the start rates (added by the caller): ankle x, ankle z - hp, relabelled Xd+ on q1..q6.
-        Returns (values (18,), Jacobian (18, 18))."""
-        core, p = self.core, self.params
-        Xe, Xde = Ve[_X:_X + 9], Ve[_XD:_XD + 9]
-        dXe, dXde = Je[_X:_X + 9], Je[_XD:_XD + 9]
-        vel, dvel = Ve[_CV:_CV + 4], Je[_CV:_CV + 4]                   # heel vx vz, toe vx vz
-        rows = [-vel[1], -vel[3], vel[0], vel[2]]                      # landing velocity, scuff
-        jrows = [-dvel[1], -dvel[3], dvel[0], dvel[2]]
-        # impact, right flat, left released
-        raw = self.raw
-        D, dDs, td = raw.touchdown(Xe)
-        terms = (D, dDs)
-        Xp, lam, dXp, dlam = impact_derivatives(core, Xe, Xde, 1, "flat", raw, terms, td[(1, "flat")])
-        dXp_u = dXp[0] @ dXe[1:7] + dXp[1] @ dXde
-        dlam_u = dlam[0] @ dXe[1:7] + dlam[1] @ dXde
-        heel, toe = _split(lam, p)
-        toe_row = np.array([-p["hp"], p["lp"], 1.0]) / p["Lp"]      # toe = (My - hp Px + lp Pz)/Lp
-        heel_row = np.array([0.0, 1.0, 0.0]) - toe_row
-        rows += [heel, toe]
-        jrows += [heel_row @ dlam_u, toe_row @ dlam_u]
-        # lift-off: rear corners' z velocity after the impact
-        for corner in ("heel", "toe"):
-            A, dAs = td[(0, corner)]
-            dv = A[1] @ dXp_u
-            for j in range(6):
-                dv = dv + (dAs[j][1] @ Xp) * dXe[j + 1]
-            rows.append(float(A[1] @ Xp))
-            jrows.append(dv)
-        # landing order: the right heel alone / toe alone, normal impulse
-        for corner in ("heel", "toe"):
-            _, lam1, _, dl1 = impact_derivatives(core, Xe, Xde, 1, corner, raw, terms, td[(1, corner)])
-            rows.append(lam1[1])
-            jrows.append(dl1[0][1] @ dXe[1:7] + dl1[1][1] @ dXde)
-        sc = self._end_scale
-        rows = list(np.array(rows) / sc)
-        jrows = list(np.array(jrows) / sc[:, None])
-        # equalities: right ankle at (d, hp); relabelled Xd+ = Xd(0) on q1..q6
-        A, _, c = core.contact_rows(1, "flat", Xe, Xde)
-        rows += [c[0], c[1] - p["hp"]]
-        jrows += [A[0] @ dXe, A[1] @ dXe]
-        from .common import _SWAP
-        Xps, dXps = Xp[_SWAP], dXp_u[_SWAP]
-        for i in _P:
-            rows.append(Xps[i])
-            jrows.append(dXps[i])
-        return np.array(rows), np.array(jrows)
+    @property
+    def _td_scale_inv(self):
+        """1 / the scale of each of b7_gait_touchdown's 18 rows in the NLP (the equalities unscaled)."""
+        return 1.0 / np.concatenate([self._end_scale, np.ones(8)])
+
+    def _touchdown(self, p, dp, ddp):
+        """The touchdown rows at the end point (b7_gait_touchdown: landing velocity and scuff, the
+        impact's heel and toe impulses, lift-off, landing order, then the equalities: the right ankle
+        at (d, hp) and the relabelled post-impact rates on q1..q6), scaled as in the NLP, without the
+        equalities' linear parts in T and in the start rates (added by the caller), and their
+        Jacobian (18, 18) w.r.t. the end point's (p, p', p'')."""
+        rows, J = self.core.gait_touchdown(p, dp, ddp)
+        w = self._td_scale_inv
+        return rows * w, J * w[:, None]
 
     def hessian(self, z, lam, sigma, h=1e-7):
         """The Hessian of the Lagrangian sigma cost + lam . g at z (dense, nz x nz).
@@ -350,7 +314,7 @@ class SplineProblem(_Problem):
         z = np.asarray(z, dtype=float)
         if self._last is None or not np.array_equal(self._last[0], z):
             self.nlp(z)
-        _, T, P, dP, ddP, U, V, J, S = self._last
+        _, T, P, dP, ddP, U, V, J, S, Jg = self._last
         n, nz = P.shape[0], z.size
         ie = self.iend
         lam_p = np.asarray(lam[:21 * n]).reshape(n, 21)
@@ -363,21 +327,12 @@ class SplineProblem(_Problem):
         H = self.core.gait_hessian(P, dP, ddP, nu, h)
         JG = J[:, _G:_G + 6]
         H += sigma * 2 * (self.w_pts / self.speed)[:, None, None] * np.matmul(np.transpose(JG, (0, 2, 1)), self.cw[None, :, None] * JG)
-        # touchdown rows
-        ge, Jg = self._end_rows(V[ie], J[ie])
+        # touchdown rows: every one is linear in the pre-impact rates at a fixed configuration
+        # (corner velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the
+        # lift-off rows A X'+), and X' is linear in p' at fixed p: the (p', p') block is zero, and the
+        # p columns (forward differences of the exact Jacobian, b7_gait_touchdown_hessian) give the rest
         g_e = lam_e @ Jg
-        # every touchdown row is linear in the pre-impact rates at a fixed configuration (corner
-        # velocities A X', the impact X'+ = X' + D^-1 A^T lam with lam linear in X', the lift-off
-        # rows A X'+), and X' is linear in p' at fixed p: the (p', p') block is zero, and the p
-        # columns (forward differences of the exact Jacobian) give the rest
-        He = np.zeros((18, 18))
-        for k in range(6):
-            Pk = P[ie].copy()
-            Pk[k] += h
-            Vk, Jk = self.core.gait_point(Pk, dP[ie], ddP[ie], jacobian=True, corner_rates=True)
-            He[:, k] = lam_e @ (self._end_rows(Vk, Jk)[1] - Jg) / h
-        He[:6, 6:] = He[6:, :6].T
-        He[:6, :6] = (He[:6, :6] + He[:6, :6].T) / 2
+        He = self.core.gait_touchdown_hessian(P[ie], dP[ie], ddP[ie], lam_e * self._td_scale_inv, h)
         H[ie] += He
         g_u[ie] += g_e
         g_u[0, 6:12] -= lam_e[12:18]          # the periodicity rows' - p'(0): linear in u, curved in T
@@ -390,123 +345,6 @@ class SplineProblem(_Problem):
         Hz[0, :] += cross
         Hz[:, 0] += cross
         return Hz
-
-class _Raw:
-    """The core's D and contact rows and their directional derivatives through raw ctypes calls
-    with pre-allocated buffers (the touchdown rows call them ~40 times per evaluation)."""
-
-    def __init__(self, core):
-        import ctypes as C
-        from .. import core as _core
-        lib = C.CDLL(str(_core.library_path()))
-        dp, ci = C.c_void_p, C.c_int
-        lib.b7_dynamics_terms.restype = None
-        lib.b7_dynamics_terms.argtypes = [dp] * 6
-        lib.b7_dynamics_terms_dir.restype = ci
-        lib.b7_dynamics_terms_dir.argtypes = [dp] * 5 + [ci, dp, dp, dp, C.c_char_p, C.c_size_t]
-        lib.b7_contact_rows.restype = ci
-        lib.b7_contact_rows.argtypes = [dp, ci, ci] + [dp] * 5
-        lib.b7_contact_rows_dir.restype = ci
-        lib.b7_contact_rows_dir.argtypes = [dp, ci, ci] + [dp] * 7
-        self.lib = lib
-        self.core = core            # keeps the model alive
-        self.m = core.model_address
-        self.reason = C.create_string_buffer(512)
-        self.b = {k: np.zeros(n) for k, n in (("X", 9), ("Xd", 9), ("dX", 9), ("dXd", 9), ("D", 81), ("dD", 81),
-                                              ("A", 27), ("dA", 27), ("ad", 3), ("c", 3), ("H", 9), ("Q", 9))}
-        self.p = {k: v.ctypes.data for k, v in self.b.items()}
-        lib.b7_gait_touchdown_terms.restype = None
-        lib.b7_gait_touchdown_terms.argtypes = [dp] * 6
-        self.t = {"X": np.zeros(9), "D": np.zeros((9, 9)), "dD": np.zeros((6, 9, 9)), "A": np.zeros((5, 3, 9)),
-                  "dA": np.zeros((5, 6, 3, 9))}
-        self.pt = {k: v.ctypes.data for k, v in self.t.items()}
-        self.kinds = _core.CONTACTS
-
-    TOUCHDOWN = ((1, "flat"), (1, "heel"), (1, "toe"), (0, "heel"), (0, "toe"))
-
-    def touchdown(self, X):
-        """One core call (b7_gait_touchdown_terms): D(X), its derivatives along q1..q6, and the rows and
-        their derivatives of the contacts in TOUCHDOWN. Returns (D, [dD_j], {(foot, kind): (A, [dA_j])})."""
-        t = self.t
-        t["X"][:] = X
-        self.lib.b7_gait_touchdown_terms(self.m, self.pt["X"], self.pt["D"], self.pt["dD"], self.pt["A"], self.pt["dA"])
-        D, dD, A, dA = t["D"].copy(), t["dD"].copy(), t["A"].copy(), t["dA"].copy()
-        rows = {}
-        for k, key in enumerate(self.TOUCHDOWN):
-            r = 3 if key[1] == "flat" else 2
-            rows[key] = (A[k, :r], list(dA[k, :, :r]))
-        return D, list(dD), rows
-
-    def D(self, X):
-        b, p = self.b, self.p
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        self.lib.b7_dynamics_terms(self.m, p["X"], p["Xd"], p["D"], p["H"], p["Q"])
-        return b["D"].reshape(9, 9).copy()
-
-    def _line(self, X, j):
-        """Load X, Xd = 0 and the direction dX = e_j, dXd = 0 into the buffers."""
-        b = self.b
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        b["dX"][:] = 0.0
-        b["dX"][j] = 1.0
-        b["dXd"][:] = 0.0
-
-    def dD(self, X, j):
-        """dD along dX = e_j (q_j)."""
-        b, p = self.b, self.p
-        self._line(X, j)
-        st = self.lib.b7_dynamics_terms_dir(self.m, p["X"], p["Xd"], p["dX"], p["dXd"], 6, p["dD"], None, None,
-                                            self.reason, 512)
-        if st != 0:
-            raise ValueError(self.reason.value.decode())
-        return b["dD"].reshape(9, 9).copy()
-
-    def rows(self, foot, kind, X):
-        b, p = self.b, self.p
-        b["X"][:] = X
-        b["Xd"][:] = 0.0
-        r = self.lib.b7_contact_rows(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["A"], p["ad"], p["c"])
-        return b["A"][:9 * r].reshape(r, 9).copy()
-
-    def drows(self, foot, kind, X, j):
-        """dA along dX = e_j."""
-        b, p = self.b, self.p
-        self._line(X, j)
-        r = self.lib.b7_contact_rows_dir(self.m, foot, self.kinds[kind], p["X"], p["Xd"], p["dX"], p["dXd"],
-                                         p["dA"], p["ad"], p["c"])
-        return b["dA"][:9 * r].reshape(r, 9).copy()
-
-
-def impact_derivatives(core, X, Xm, foot, kind, raw=None, terms=None, rows=None):
-    """The plastic impact onto one foot's contact (the other released): Xd+ (9), the impulse (rows),
-    and their exact derivatives: ((dXp/dX[q1..q6] (9, 6), dXp/dXm (9, 9)), (dlam/dX (r, 6),
-    dlam/dXm (r, 9))). The impact solves [D, -A^T; A, 0] [Xd+; lam] = [D Xd-; 0] (the core's b7_impact);
-    its derivatives solve the same matrix with the core's exact dD and dA."""
-    raw = raw or _Raw(core)
-    D, dDs = terms if terms is not None else inertia_derivatives(raw, X)
-    A, dAs = rows if rows is not None else (raw.rows(foot, kind, X), [raw.drows(foot, kind, X, j + 1) for j in range(6)])
-    r = A.shape[0]
-    K = np.zeros((9 + r, 9 + r))
-    K[:9, :9], K[:9, 9:], K[9:, :9] = D, -A.T, A
-    rhs = np.concatenate([D @ Xm, np.zeros(r)])
-    sol = np.linalg.solve(K, rhs)
-    Xp, lam = sol[:9], sol[9:]
-    R = np.zeros((9 + r, 6 + 9))
-    for j in range(6):
-        dD, dA = dDs[j], dAs[j]
-        R[:9, j] = -dD @ (Xp - Xm) + dA.T @ lam
-        R[9:, j] = -dA @ Xp
-    R[:9, 6:] = D
-    dsol = np.linalg.solve(K, R)
-    return Xp, lam, (dsol[:9, :6], dsol[:9, 6:]), (dsol[9:, :6], dsol[9:, 6:])
-
-
-def inertia_derivatives(raw, X):
-    """D(X) and its exact derivatives along q1..q6 (a list of six 9x9), shared by the impacts at X."""
-    return raw.D(X), [raw.dD(X, j + 1) for j in range(6)]
-
 
 class _IpoptAdapter:
     """cyipopt's problem interface over :meth:`SplineProblem.nlp`, one evaluation per point z."""
@@ -521,20 +359,19 @@ class _IpoptAdapter:
         nc = prob.nc
         E3 = prob.E.reshape(6, nc, -1)
         nzb = (np.abs(prob.B[0]) + np.abs(prob.B[1]) + np.abs(prob.B[2])) > 0      # (n, nc)
-        rows, cols = [], []
-        for i in range(n):
-            dep = np.zeros(nz, bool)
-            dep[0] = True
-            dep[1:] = np.einsum("cjk,j->k", E3, nzb[i].astype(float)) > 0
-            cidx = np.nonzero(dep)[0]
-            for r in range(21):
-                rows.append(np.full(cidx.size, 21 * i + r))
-                cols.append(cidx)
-        m0 = 21 * n
-        for r in range(18):
-            rows.append(np.full(nz, m0 + r))
-            cols.append(np.arange(nz))
-        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        dep = np.einsum("cjk,ij->ik", E3, nzb.astype(float)) > 0                   # (n, nz - 1)
+        dep = np.column_stack([np.ones(n, bool), dep])                               # T: every point
+        cnt = dep.sum(axis=1)
+        pr = np.repeat(np.arange(n), 21 * cnt)
+        rows = 21 * pr + np.concatenate([np.repeat(np.arange(21), c) for c in cnt])
+        cols = np.concatenate([np.tile(np.nonzero(d)[0], 21) for d in dep])
+        # the touchdown rows dense (their true pattern, the end point's and the start rates'
+        # coefficients and T, made MUMPS slower: 14 -> 21 ms an iteration, CK 0.4 + RK 0.6 m/s)
+        self.rows = np.concatenate([rows, np.repeat(21 * n + np.arange(18), nz)])
+        self.cols = np.concatenate([cols, np.tile(np.arange(nz), 18)])
+        # the Hessian dense (its lower triangle): its true pattern (T with everything, the points'
+        # cliques of coefficients: 3030 of 4656 entries) made MUMPS slower too, 15 -> 26 ms
+        self.hrows, self.hcols = np.tril_indices(nz)
 
     def _eval(self, z):
         if self._z is None or not np.array_equal(z, self._z):
@@ -559,12 +396,12 @@ class _IpoptAdapter:
         return self.rows, self.cols
 
     def hessianstructure(self):
-        return np.tril_indices(self.prob.nz)
+        return self.hrows, self.hcols
 
     def hessian(self, z, lagrange, obj_factor):
         self.n_hess += 1
         H = self.prob.hessian(z, lagrange, obj_factor / self.cs)
-        return H[np.tril_indices(self.prob.nz)]
+        return H[self.hrows, self.hcols]
 
 
 def warm_multipliers(info, s_old, s_new):
@@ -577,7 +414,19 @@ def warm_multipliers(info, s_old, s_new):
     return np.concatenate([g.ravel(), lam[21 * n_old:]]), info["mult_x_L"], info["mult_x_U"]
 
 
-def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None):
+# MUMPS without its scaling and the permutation of its matching (ICNTL 8 and 6): the rows are scaled
+# here already, and both cost about a sixth of IPOPT's time per iteration (measured: CK 0.4 + RK 0.6
+# m/s, 62 iterations, 1.41 -> 1.17 s CPU; the same minima at 0.2-0.6 and 1.0 m/s). Measured and
+# not taken: IPOPT's gradient-based scaling capped lower (5 instead of 100: 277 -> 190 iterations at
+# 0.2-0.6 m/s, but at 1.0 and 1.5 m/s every start then lands in a dearer minimum, RK 1.5 m/s 5592
+# against 2775), warm-start pushes of 1e-3..1e-8 (no better over the six: 117-214 re-solve iterations
+# against 142 at 1e-4), other barrier oracles and globalizations.
+WARM_PUSH = 1e-4
+IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
+
+
+def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
+                options=None):
     """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations).
     warm: the multipliers of a previous solve near z0 (:func:`warm_multipliers`), IPOPT's warm start
     with its iterates pushed 1e-4 inside their bounds (a refinement's re-solve: measured 13-28
@@ -593,12 +442,14 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
                  ("acceptable_tol", 1e-6), ("max_iter", int(max_iter)), ("print_level", int(print_level)),
                  ("mu_strategy", "adaptive"), ("sb", "yes"), ("print_timing_statistics", "yes" if print_level >= 5 else "no"), ("limited_memory_max_history", 20))):
         nlp.add_option(k, v)
+    for k, v in dict(IPOPT_OPTIONS, **(options or {})).items():
+        nlp.add_option(k, v)
     if warm is None:
         z, info = nlp.solve(np.clip(z0, lb, ub))
     else:
         for k in ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
                   "warm_start_slack_bound_frac", "warm_start_mult_bound_push"):
-            nlp.add_option(k, 1e-4)
+            nlp.add_option(k, WARM_PUSH)
         nlp.add_option("warm_start_init_point", "yes")
         z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=warm[0], zl=warm[1], zu=warm[2])
     info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
