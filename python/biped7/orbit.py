@@ -484,6 +484,82 @@ def ankle_limits(gait, s, margin=0.8):
     return out
 
 
+class StanceGuard:
+    """Keeps the commanded torques where the flat stance foot can take them: the ground wrench of
+    the stance foot (Fx, Fz, My about the ankle) is affine in the torques at the current state (the
+    C core's constrained forward dynamics with the stance foot flat, the swing foot free), so with
+    Gamma(alpha) = u0 + alpha (u - u0), u0 the law's feedforward part and u its command, each of
+
+        |Fx| <= mu_d Fz  (mu_d = ``friction_margin`` x the model's mu),
+        x_CoP = (My - hp Fx) / Fz on ``cop_margin`` of the sole,   Fz >= 0
+
+    is linear in alpha, and the largest alpha in [0, 1] that keeps all those the feedforward torques
+    keep is exact (a constraint the feedforward already breaks: alpha only limited if the feedback
+    makes it worse). A push that would have the feedback slide the foot or roll it onto an edge
+    gets the part of the feedback the foot can take (the law designed for the sticking flat foot
+    stays valid). Per sample one forward-dynamics call of the core (a few microseconds of C), a
+    second one only where the command breaks a constraint; off the flat single stance (the foot on
+    a corner, double support) nothing is done."""
+
+    def __init__(self, gait, friction_margin=0.8, cop_margin=0.95, params=None):
+        p = dict(gait.params, **(params or {}))
+        self.core = _core.Core(gait.knee, {k: v for k, v in p.items() if k in _core.PARAM_NAMES})
+        self.mu = float(friction_margin) * float(p["mu"])
+        self.hp = float(p["hp"])
+        m = 1.0 if cop_margin is None else float(cop_margin)
+        self.edges = (-m * float(p["lp"]), m * (float(p["Lp"]) - float(p["lp"])))
+        self.active = 0          # samples at which alpha < 1 (for studies)
+        # the core's forward dynamics called straight into its work arrays (the Core method's argument
+        # checks and copies cost more than the C)
+        core = self.core
+        self._r = _core._FD()
+        self._F = np.frombuffer(self._r.F, dtype=float)
+        w, wp = core._w, core._wp
+        self._wX, self._wXd, self._wG = w["X"], w["Xd"], w["G"]
+        self._fd = core._lib.b7_forward_dynamics
+        self._args = (core._mref, wp["X"], wp["Xd"], wp["G"], _core.CONTACTS["flat"], _core.CONTACTS["none"],
+                      ctypes.byref(self._r), core._reason, _core._REASON)
+
+    def wrench(self, X, Xd, u):
+        """(Fx, Fz, My) (N, N, N.m about the ankle) of the flat left foot at (X, X') (9 each) and the
+        torques u (6), the right foot free: the core's constrained forward dynamics."""
+        self._wX[:] = X
+        self._wXd[:] = Xd
+        self._wG[:] = u
+        st = self._fd(*self._args)
+        if st != 0:
+            raise _core.CoreError(st, self.core._reason.value.decode())
+        F = self._F
+        return float(F[0]), float(F[1]), float(F[2])
+
+    def margins(self, F):
+        """The constraints g(F) <= 0 (N): Fx - mu_d Fz, -Fx - mu_d Fz, CoP behind the toe edge and
+        ahead of the heel edge (times Fz), -Fz."""
+        fx, fz, my = F
+        m = my - self.hp * fx
+        lo, hi = self.edges
+        return (fx - self.mu * fz, -fx - self.mu * fz, m - hi * fz, lo * fz - m, -fz)
+
+    def __call__(self, u, u0, X, Xd, kinds):
+        if kinds[0] != 1 or kinds[1] != 0:
+            return u
+        try:
+            g1 = self.margins(self.wrench(X, Xd, u))
+            if max(g1) <= 0.0:
+                return u
+            g0 = self.margins(self.wrench(X, Xd, u0))
+        except _core.CoreError:
+            return u
+        alpha = 1.0
+        for a, b in zip(g0, g1):
+            if b > 0.0 and b > a:
+                alpha = min(alpha, a / (a - b) if a < 0.0 else 0.0)
+        if alpha < 1.0:
+            self.active += 1
+            u = u0 + alpha * (u - u0)
+        return u
+
+
 class GainScheduleLaw:
     """u_j = u_ff[j] - K[j] (z - z_ref[j]) with z = (p, p') of the stance frame: a time-varying
     linear law over precomputed buffers (one gather, one 6 x 12 product per sample; past the end of
@@ -494,7 +570,8 @@ class GainScheduleLaw:
     #: on one corner it leaves the ankle free, :func:`_stance_ankle`)
     land_hold = 0.0
 
-    def __init__(self, uff, zref, K, dt, ankle=None):
+    def __init__(self, uff, zref, K, dt, ankle=None, guard=None):
+        self.guard = guard
         self.uff, self.zref, self.K, self.dt = np.asarray(uff), np.asarray(zref), np.asarray(K), float(dt)
         self.n = len(self.uff)
         self._z = np.empty(12)
@@ -506,8 +583,10 @@ class GainScheduleLaw:
         z[:6] = X[1:7]
         z[6:] = Xd[1:7]
         z -= self.zref[jj]
-        u = self.uff[jj] - self.K[jj] @ z
-        return _stance_ankle(u, kinds, self.ankle, jj)
+        u = _stance_ankle(self.uff[jj] - self.K[jj] @ z, kinds, self.ankle, jj)
+        if self.guard is not None:
+            u = self.guard(u, _stance_ankle(self.uff[jj].copy(), kinds, self.ankle, jj), X, Xd, kinds)
+        return u
 
     def gain(self, j, z=None):
         """d Gamma / d z at sample j (6 x 12)."""
@@ -532,8 +611,9 @@ class PhaseScheduleLaw:
 
     land_hold = 0.0      # as GainScheduleLaw's
 
-    def __init__(self, uff, zref, K, dt, c, ankle=None):
+    def __init__(self, uff, zref, K, dt, c, ankle=None, guard=None):
         import bisect
+        self.guard = guard
         from scipy.interpolate import CubicSpline
         uff, zref, K = np.asarray(uff, dtype=float), np.asarray(zref, dtype=float), np.asarray(K, dtype=float)
         self.c = np.asarray(c, dtype=float)
@@ -596,8 +676,11 @@ class PhaseScheduleLaw:
         theta = c[0] * z[0] + c[1] * z[1] + c[2] * z[2] + c[3] * z[3] + c[4] * z[4] + c[5] * z[5]
         sidx = self.index(theta)
         uff, zref, K = self.entry(sidx)
-        u = uff - K @ (z - zref)
-        return _stance_ankle(u, kinds, self.ankle, int(sidx + 0.5) if sidx > 0 else 0)
+        ja = int(sidx + 0.5) if sidx > 0 else 0
+        u = _stance_ankle(uff - K @ (z - zref), kinds, self.ankle, ja)
+        if self.guard is not None:
+            u = self.guard(u, _stance_ankle(uff.copy(), kinds, self.ankle, ja), X, Xd, kinds)
+        return u
 
     def jacobian(self, X, Xd, kinds=(1, 0)):
         """d Gamma / d z (6 x 12) of the law at the state (X, X') of the stance frame, exact:
@@ -1302,7 +1385,9 @@ class OrbitLQR:
     schedule's index: read from the state's phase (``index == 'phase'``, :class:`PhaseScheduleLaw`,
     the default) or the sample j of the step, time j dt after its section (``'time'``,
     :class:`GainScheduleLaw`); the end entries held past the schedule's end (a late touchdown).
-    The stance ankle's torque kept where the flat foot can take it (:func:`_stance_ankle`).
+    The stance ankle's torque kept where the flat foot can take it (:func:`_stance_ankle`), and the
+    feedback scaled down where it would make the flat stance foot slide or roll (``law.guard``,
+    :class:`StanceGuard`; ``lqr(friction_margin=...)``).
 
     Attributes
     ----------
@@ -1388,7 +1473,7 @@ def sampled_model(gait, dt, *, fmu=None, params=None, m=1, s_max=1.3):
 
 
 def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", tol=1e-10, max_periods=200,
-        index="phase", cop_margin=0.95, scales=None):
+        index="phase", cop_margin=0.95, scales=None, friction_margin=0.9):
     """A periodic LQR along the gait's orbit, designed with python-control on the sampled linear
     model along the orbit (:func:`sampled_model`), for ``walk(gait, steps, controller=...)``.
 
@@ -1429,6 +1514,14 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         The stance ankle's torque is clipped to keep the centre of pressure on this fraction of the
         sole (:func:`ankle_limits`; None: no clip). With the stance foot not flat the ankle is left
         free (0 N.m) by both laws.
+    friction_margin : float in (0, 1] or None
+        The stance foot kept sticking and flat (:class:`StanceGuard`): where the law's command would
+        put the ground force of the flat stance foot outside the friction cone |Fx| <= mu_d Fz, mu_d
+        = friction_margin x the model's mu (the FMU's parameter), or the centre of pressure off
+        ``cop_margin`` of the sole, the feedback is scaled down to the largest part the foot can
+        take (exact: the wrench is affine in the torques). Inactive on the orbit. Default 0.9 (the
+        10 % covers the state's change over the sample the torque is held; measured over 0.7 .. 1.0
+        on the push study of examples/walk_orbit.py); None: off (the law before the guard).
     scales : dict, optional
         Overrides of ``LQR_SCALES`` for the default Q and R (Bryson's rule): 'angle' (rad), 'rate'
         (rad/s), 'torque', 'ankle_torque' (N.m).
@@ -1458,6 +1551,11 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         if not 0 < cop_margin <= 1:
             raise ValueError(f"cop_margin = {cop_margin}: the fraction of the sole the centre of pressure may use, "
                              "in (0, 1] (or None)")
+    if friction_margin is not None:
+        friction_margin = _check.finite(friction_margin, "friction_margin")
+        if not 0 < friction_margin <= 1:
+            raise ValueError(f"friction_margin = {friction_margin}: the fraction of the friction coefficient mu the "
+                             "stance foot's ground force may use, in (0, 1] (or None)")
     sc = dict(LQR_SCALES, **(scales or {}))
     if Q is None:
         Qm = np.diag([1 / sc["angle"] ** 2] * 6 + [1 / sc["rate"] ** 2] * 6)
@@ -1511,11 +1609,14 @@ def lqr(gait, *, Q=None, R=None, dt=2e-3, fmu=None, params=None, piece="mean", t
         ankle[:, 0] = np.minimum(ankle[:, 0], uff[:, 0] - 1.0)
         ankle[:, 1] = np.maximum(ankle[:, 1], uff[:, 0] + 1.0)
     mdl["ankle_limits"] = ankle
+    guard = None
+    if friction_margin is not None:
+        guard = StanceGuard(gait, friction_margin, cop_margin, params)
     if index == "phase":
-        law = PhaseScheduleLaw(uff, mdl["zref"], K_ext, dt, c, ankle)
+        law = PhaseScheduleLaw(uff, mdl["zref"], K_ext, dt, c, ankle, guard)
         gains = [law.gain(j) for j in range(n)]
     else:
-        law = GainScheduleLaw(uff, mdl["zref"], K_ext, dt, ankle)
+        law = GainScheduleLaw(uff, mdl["zref"], K_ext, dt, ankle, guard)
         gains = [-K[j] for j in range(n)]
     # the closed loop of the design model with the law's own derivative (for the phase-indexed law:
     # -K_j on the transverse part plus the schedule's slope along the phase), lifted over one step;
