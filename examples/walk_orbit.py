@@ -3,6 +3,8 @@ biped7.orbit on the same gaits (CK and RK knees, 0.3 and 0.5 m/s), on the FMU wi
 
 Controllers: the periodic LQR indexed by the state's phase (orbit.lqr, the default: the transverse
 design), the same LQR indexed by time (orbit.lqr(index="time")), the computed-torque controller.
+Both LQRs with their default stance-foot guard (the feedback scaled down where it would slide the
+flat stance foot or roll it off its sole: orbit.StanceGuard, lqr(friction_margin=0.9)).
 For each gait and controller: the Floquet multipliers of the closed loop (the step-to-step map's
 Jacobian from finite differences of whole steps walked on the FMU, biped7.orbit.step_map), the
 decay of the step error after a 1e-3 rad trunk-angle perturbation, the largest mid-step trunk push
@@ -11,7 +13,8 @@ walking 50 steps with the trunk mass +-20 % in the FMU (the controller's model u
 Writes walk_orbit_table.md and walk_orbit.png (multipliers in the unit circle, push envelope) to
 --out (default out/).
 
-Run: .venv/bin/python examples/walk_orbit.py [--quick] [--out DIR]
+Run: .venv/bin/python examples/walk_orbit.py [--quick] [--out DIR] [--cases CK:0.3,RK:0.5]
+     [--controllers LQR,computed torque] [--plot-only]
      --quick: the shipped CK gait at 0.4 m/s (examples/data/), the LQR only with short walks (seconds)
 """
 import argparse

@@ -100,3 +100,14 @@ def test_guarded_lqr_walks_through_a_backward_push_the_plain_lqr_falls_on(ci_gai
 def test_friction_margin_checked(ci_gait, bad):
     with pytest.raises(ValueError, match="friction_margin"):
         orbit.lqr(ci_gait, friction_margin=bad)
+
+
+def test_guarded_law_pickles(ci_gait, laws):
+    """The guard holds ctypes bindings to the core: pickled by its arguments, the copy commands the
+    same torques where it acts."""
+    import pickle
+    _, guarded = laws
+    X, Xd = _pushed_state(ci_gait, 0.5, -2.0)
+    law = pickle.loads(pickle.dumps(guarded.law))
+    assert np.array_equal(law(0, X, Xd, (1, 0)), guarded.law(0, X, Xd, (1, 0)))
+    assert law.guard is not guarded.law.guard

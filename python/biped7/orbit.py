@@ -499,9 +499,11 @@ class StanceGuard:
     gets the part of the feedback the foot can take (the law designed for the sticking flat foot
     stays valid). Per sample one forward-dynamics call of the core (a few microseconds of C), a
     second one only where the command breaks a constraint; off the flat single stance (the foot on
-    a corner, double support) nothing is done."""
+    a corner, double support) nothing is done, nor at a state the core cannot resolve (the law's
+    command is passed on)."""
 
-    def __init__(self, gait, friction_margin=0.8, cop_margin=0.95, params=None):
+    def __init__(self, gait, friction_margin=0.9, cop_margin=0.95, params=None):
+        self._init = (gait, friction_margin, cop_margin, params)
         p = dict(gait.params, **(params or {}))
         self.core = _core.Core(gait.knee, {k: v for k, v in p.items() if k in _core.PARAM_NAMES})
         self.mu = float(friction_margin) * float(p["mu"])
@@ -519,6 +521,10 @@ class StanceGuard:
         self._fd = core._lib.b7_forward_dynamics
         self._args = (core._mref, wp["X"], wp["Xd"], wp["G"], _core.CONTACTS["flat"], _core.CONTACTS["none"],
                       ctypes.byref(self._r), core._reason, _core._REASON)
+
+    def __reduce__(self):
+        # pickled by its arguments (the ctypes bindings are rebuilt)
+        return (StanceGuard, self._init)
 
     def wrench(self, X, Xd, u):
         """(Fx, Fz, My) (N, N, N.m about the ankle) of the flat left foot at (X, X') (9 each) and the
@@ -686,7 +692,8 @@ class PhaseScheduleLaw:
         """d Gamma / d z (6 x 12) of the law at the state (X, X') of the stance frame, exact:
         -K(s) + (u_ff'(s) + K(s) z_ref'(s) - K'(s) (z - z_ref(s))) c~^T / theta_ref'(s), with s the
         state's index (primes: d/ds of the splines); held ends: -K; the stance ankle's row 0 where
-        :func:`_stance_ankle` holds or clips it."""
+        :func:`_stance_ankle` holds or clips it. The stance guard (:class:`StanceGuard`, inactive on
+        and near the orbit) is not differentiated."""
         z = np.concatenate([np.asarray(X, dtype=float)[1:7], np.asarray(Xd, dtype=float)[1:7]])
         theta = float(self.c @ z[:6])
         s = self.index(theta)
