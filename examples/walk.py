@@ -5,8 +5,9 @@ Full run: for CK and RK at 0.3 and 0.5 m/s, 20 steps of biped7.gait.walk with th
 the gait's orbit (biped7.orbit.lqr: feedforward torques of the minimum-torque gait plus gains from
 the periodic Riccati recursion of the transverse linearisation through the impact, the schedule read
 at the state's phase, the hip's position over the stance ankle: both laws are far inside the unit
-circle, the LQR walks about 10x faster than the computed torque and walks through 1.9-4.7x its
-mid-step trunk pushes: README's orbit table), and the robustness
+circle, the LQR walks about 10x faster than the computed torque and, with its stance-foot guard
+(the feedback scaled so the stance foot stays in the friction cone and its CoP on the sole), walks
+through 2.3-5.2x its mid-step trunk pushes: README's orbit table), and the robustness
 runs (trunk push dq6 += 0.3 rad/s mid-step; trunk mass +-10 % in the FMU against the controller's
 model). The gaits come from out/gaits.pkl of gait_ck_vs_rk.py or from the .npz gaits of an earlier run
 in the output folder, else they are optimised (1-3 minutes each, said before it starts).
