@@ -152,16 +152,19 @@ def methods(knee="RK", v=0.4):
     return "\n".join(rows)
 
 
-def convergence(start, meshes=(6, 12, 24)):
-    """The minimum under mesh refinement: each mesh started from the previous one's gait (the first
-    from ``start``)."""
+def convergence(start, meshes=(6, 12, 24, 48)):
+    """The minimum under mesh refinement: each mesh started from the previous one's gait and from
+    ``start`` (the default mesh's optimum), the cheaper kept: one warm start alone can end in a dearer
+    local minimum (RK 0.3 m/s: 24 intervals from the 12-interval gait re-solved from 6 intervals gave
+    24.54, from the 12-interval optimum 20.21)."""
     knee, v = start.knee, start.speed
     rows = ["| intervals | unknowns | C (N²m²s/m) | change from the previous mesh | time (s) |", "|---|---|---|---|---|"]
     prev = None
     for n in meshes:
-        g = G.optimize(knee, v, intervals=n, guess=prev or start)
+        tries = [G.optimize(knee, v, intervals=n, guess=guess) for guess in ([start] if prev is None else [prev, start])]
+        g = min(tries, key=lambda t: t.cost)
         ch = "" if prev is None else f"{100 * (g.cost - prev.cost) / prev.cost:+.3f} %"
-        rows.append(f"| {n} | {6 * (n + 5) - 6:d} | {g.cost:.3f} | {ch} | {g.solve_time:.1f} |")
+        rows.append(f"| {n} | {6 * (n + 5) - 6:d} | {g.cost:.3f} | {ch} | {sum(t.solve_time for t in tries):.1f} |")
         prev = g
     return "\n".join(rows)
 
