@@ -1,5 +1,7 @@
-"""Writes the pictures of README.md that come from runs (the others: docs/draw_conventions.py, and
-docs/gait_cost_vs_speed.png from examples/gait_ck_vs_rk.py):
+"""Writes the pictures of README.md that come from runs (the others: docs/draw_conventions.py,
+docs/gait_cost_vs_speed.png from examples/gait_ck_vs_rk.py, docs/model_exchange.png from
+examples/model_exchange.py, docs/walk_orbit.png from examples/walk_orbit.py, docs/design_sweep.png from
+examples/design_sweep.py):
 
 - docs/flagship.gif: examples/flagship_push_recovery.py (the full 3 s run);
 - docs/walk.gif: the shipped RK gait at 0.4 m/s (examples/data/gait_RK_0.4.npz) walked 20 steps on the
