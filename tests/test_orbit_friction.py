@@ -6,13 +6,11 @@ plain one falls on."""
 import numpy as np
 import pytest
 
-from biped7 import gait as G
 from biped7 import orbit
-from biped7.errors import SimulationError
 from biped7.fmu import X_NAMES, XD_NAMES
 from biped7.simulation import outputs_at_start
 
-from orbit_support import ci_gait  # noqa: F401  (session fixture)
+from orbit_support import ci_gait, walk_steps  # noqa: F401  (ci_gait: session fixture)
 
 
 @pytest.fixture(scope="module")
@@ -76,14 +74,6 @@ def test_guard_leaves_the_law_alone_where_the_foot_can_take_it(ci_gait, laws):
     assert not np.array_equal(plain.law(0, X, Xd, (1, 0)), guarded.law(0, X, Xd, (1, 0)))
 
 
-def _walks(gait, c, steps, push):
-    try:
-        r = G.walk(gait, steps, controller=c, progress=False, push=push)
-    except (SimulationError, orbit.WalkStopped):
-        return False, None
-    se = G.step_errors(r, gait)[:, 1]
-    return len(se) >= steps and se[-1] < 1e-2, se
-
 
 def test_guarded_lqr_walks_through_a_backward_push_the_plain_lqr_falls_on(ci_gait, laws):
     """dq6 = -3 rad/s at mid-step 3 on the CI gait (push limits of examples/walk_orbit.py's bisection:
@@ -91,8 +81,8 @@ def test_guarded_lqr_walks_through_a_backward_push_the_plain_lqr_falls_on(ci_gai
     one walks 10 steps and is back on the orbit."""
     plain, guarded = laws
     push = (2.5 * ci_gait.period, {"dq6": -3.0})
-    assert not _walks(ci_gait, plain, 10, push)[0]
-    ok, se = _walks(ci_gait, guarded, 10, push)
+    assert not walk_steps(ci_gait, plain, 10, push, final_error=1e-2)[0]
+    ok, se = walk_steps(ci_gait, guarded, 10, push, final_error=1e-2)
     assert ok and se[-1] < 1e-4
 
 

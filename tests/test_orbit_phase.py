@@ -6,12 +6,10 @@ through by the phase-indexed one. CI-size: the shipped CK gait, one short walk p
 import numpy as np
 import pytest
 
-from biped7 import gait as G
 from biped7 import orbit, outputs_at_start
-from biped7.errors import SimulationError
 from biped7.fmu import X_NAMES, XD_NAMES
 
-from orbit_support import ci_gait  # noqa: F401  (session fixture)
+from orbit_support import ci_gait, walk_steps  # noqa: F401  (ci_gait: session fixture)
 
 
 @pytest.fixture(scope="module")
@@ -102,14 +100,6 @@ def test_stance_ankle_free_when_the_foot_is_not_flat(ci_gait, laws):
     assert u[0] in (lo, hi)
 
 
-def _walks(gait, c, steps, push):
-    try:
-        r = G.walk(gait, steps, controller=c, progress=False, push=push)
-    except (SimulationError, orbit.WalkStopped):
-        return False, None
-    se = G.step_errors(r, gait)[:, 1]
-    return len(se) >= steps, se
-
 
 def test_phase_lqr_walks_through_a_push_the_time_indexed_lqr_falls_on(ci_gait, laws):
     """A +1 rad/s trunk push at mid-step 3 (same weights, same design model): the time-indexed LQR
@@ -118,7 +108,7 @@ def test_phase_lqr_walks_through_a_push_the_time_indexed_lqr_falls_on(ci_gait, l
     walks 10 steps and is back on the orbit (its limit: +1.5 rad/s)."""
     phase, time_ = laws
     push = (2.5 * ci_gait.period, {"dq6": 1.0})
-    ok_t, _ = _walks(ci_gait, time_, 10, push)
-    ok_p, se = _walks(ci_gait, phase, 10, push)
+    ok_t, _ = walk_steps(ci_gait, time_, 10, push)
+    ok_p, se = walk_steps(ci_gait, phase, 10, push)
     assert not ok_t
     assert ok_p and se[-1] < 1e-4
