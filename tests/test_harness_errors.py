@@ -98,3 +98,22 @@ def test_values_the_fmu_refuses_are_value_errors(params, words):
     with pytest.raises(ValueError, match=re.escape(words)) as exc:
         biped7.simulate(0.01, params=params)
     assert isinstance(exc.value, biped7.SimulationError) and words in exc.value.reason
+
+
+def test_fmu_reasons_reach_the_harness_after_an_fmpy_run_with_its_own_logger(capsys):
+    """fmpy's logger proxy keeps one process-wide pointer to the last Python logger given to
+    simulate_fmu(logger=...) and frees that callback when the run ends. The harness does not go through
+    it: after such a run its cached instance's messages still reach it (the reason in the exception),
+    fmpy's default logger prints nothing and nothing calls the freed callback (which crashed the process)."""
+    from fmpy import simulate_fmu
+    from biped7 import fmu
+    inst = fmu.probe_instance(fmu.load())          # the harness's instance exists before fmpy's run
+    seen = []
+    simulate_fmu(str(fmu.default_fmu_path()), stop_time=0.01, debug_logging=True,
+                 logger=lambda env, name, status, category, message: seen.append(message))
+    assert seen
+    capsys.readouterr()
+    with pytest.raises(biped7.SimulationError) as exc:
+        inst.initialize(knee="CK", contact_left="flat", contact_right="flat", params={"lp": 0.3})
+    assert "lp = 0.3" in exc.value.reason
+    assert capsys.readouterr().out == ""

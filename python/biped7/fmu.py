@@ -166,10 +166,13 @@ def load(fmu=None) -> FMUInfo:
     return info
 
 
-# fmpy's logger proxy (the C function that formats the FMU's printf-style messages) keeps ONE
-# process-wide pointer to the Python logger: every addLoggerProxy call overwrites it. So there is one
-# logger for all instances, alive for the whole process, and it dispatches each message to its
+# One logger for all instances, alive for the whole process, which dispatches each message to its
 # instance through the componentEnvironment pointer the FMU passes back (an instance number here).
+# fmpy's logger proxy (fmpy.logging.addLoggerProxy, a C function that formats printf-style messages)
+# is not used: it keeps ONE process-wide pointer to the last Python logger registered, so with it our
+# instances' messages went wherever the process's latest fmpy.simulate_fmu(logger=...) pointed it (a
+# freed callback: a crash), and fmpy's own default logger printed them. This FMU formats its messages
+# itself and passes them as a format without arguments ('%' escaped as '%%').
 _instances = weakref.WeakValueDictionary()
 _numbers = itertools.count(1)
 
@@ -259,11 +262,6 @@ class Instance:
         cb.componentEnvironment = self.number
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(ctypes.byref(cb))   # formats the FMU's printf-style messages
-        except Exception:                      # pragma: no cover - fmpy without its proxy library
-            pass
         self._callbacks = cb
         self.fmu = FMU2Slave(guid=info.guid, unzipDirectory=info.unzipdir,
                              modelIdentifier=info.model_identifier, instanceName=f"biped7_{self.number}")
@@ -313,7 +311,7 @@ class Instance:
     def _logger(self, status, category, message):
         def s(b):
             return b.decode("utf-8", "replace") if isinstance(b, bytes) else str(b)
-        self.log.append((int(status), s(category), s(message)))
+        self.log.append((int(status), s(category), s(message).replace("%%", "%")))
 
     def messages(self, since=0, min_status=0):
         """The logged messages from index ``since`` with status >= ``min_status``."""
