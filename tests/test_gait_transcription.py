@@ -265,7 +265,8 @@ def test_library_continues_from_the_neighbour():
     assert g.history[0]["start"] == "guess" and g.history[0]["feasible"] and len(g.history) == 1
     cold = G.optimize("CK", 0.2, **opts)
     assert g.feasible and g.cost <= cold.cost * (1 + 1e-2)
-    assert g.history[0]["n_eval"] < cold.history[0]["n_eval"]
+    # the continuation: one solve; the cold start: its coarse starts and the fine solve from their minimum
+    assert g.history[0]["n_eval"] < sum(h["n_eval"] for h in cold.history)
     assert G.fastest(lib) == (0.2, lib[3.5])
     with pytest.raises(ValueError, match="speeds"):
         G.library("CK", [], progress=False)

@@ -103,6 +103,12 @@ _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "k
           "landing_scuff": "m/s", "periodicity": "(rad/s, m)"}
 
 
+# the default cold starts (:func:`_coarse_first`): solved first on this many intervals, to this tolerance,
+# and the coarse minima within CLOSE (relative) of the cheapest carried to the fine mesh
+COARSE = 4
+COARSE_TOL = 1e-6
+CLOSE = 0.02
+
 _METHODS = ("ipopt", "slsqp-bezier", "slsqp", "nelder-mead")
 _POSITIVE_LIMITS = ("clearance", "joint_speed", "torque", "knee_flexion_max")
 
@@ -418,10 +424,6 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         inits.append(("guess", lambda: _fit(prob, lambda s: guess.reference(s)[0], float(guess.step_length) / speed)))
     for d in starts:
         inits.append((float(d), lambda d=d: prob.from_bezier(*_bezier_guess(old, float(d)))))
-    # a guess: the default starts run only if it fails. The default starts (no guess): until two
-    # feasible ones agree on the cost (1e-3), at most all three: one cold start alone lands in a
-    # dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28; RK 0.4: 41.40 against 39.97)
-    stop_on_success = guess is not None
     # a continuation starts with the neighbour's constraint points (its refinement's too): its dips
     # between the points are where this gait's will be, so the first solve usually needs no re-solve
     # (not its rows' extra slack: inherited from speed to speed it would only grow, and measured 18 %
@@ -437,6 +439,104 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         prob.set_points(inherited if d == "guess" else [])
         return _run_start(prob, d, make, safety, tol, maxiter, refine, s_fine)
 
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(inits), desc=f"gait {knee} {speed:g} m/s", leave=False)
+    try:
+        if default and guess is None and prob.intervals > COARSE:
+            found = _coarse_first(prob, old, starts, safety, tol, maxiter, refine, s_fine, workers, bar)
+            if found is not None:
+                return _best_gait(prob, found, knee, speed, t0, n_out, s_fine)
+            # no coarse start led to a feasible gait: the default starts on this mesh, as before
+        return _best_gait(prob, _fine_starts(prob, inits, run, guess, default, workers, bar), knee, speed, t0,
+                          n_out, s_fine)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _coarse_first(prob, old, starts, safety, tol, maxiter, refine, s_fine, workers, bar):
+    """The default cold starts: each solved on a coarse mesh (``COARSE`` intervals, no refinement), the
+    cheapest coarse minimum (and a distinct one within ``CLOSE`` of it) then solved on the problem's
+    mesh from its design, refined; the other coarse minima too if none of those is feasible. Returns
+    the results for :func:`_best_gait` (coarse entries first, without a design), or None if no
+    carried start gave a feasible gait (the caller then runs the default starts on the fine mesh).
+
+    Why: the coarse problem has the fine one's basins but few of its local minima, at a third of the
+    cost an iteration (measured, 4 against 12 intervals, the three default starts at CK and RK 0.2,
+    0.4, 0.6, CK 1.0 and RK 1.5 m/s: the coarse minima 0.13-0.34 s a start, and the fine solve from the
+    cheapest one reached each case's multi-start minimum on the fine mesh, RK 0.4 m/s below the first
+    fine start's 41.40: 39.97), where a cold start on the fine mesh took 0.6-3.6 s and the three of them
+    disagreed in 4 of the 8 cases."""
+    from .transcription import SplineProblem, solve_ipopt, spline_basis
+    pc = SplineProblem(prob.knee, prob.speed, prob.params, prob.degree, prob.limits, COARSE, prob.nodes,
+                       prob.cost_kind)
+
+    def run_coarse(i):
+        d = float(starts[i])
+        ts, cs = _time.perf_counter(), _time.process_time()
+        pc.set_points([])
+        try:
+            z, info = solve_ipopt(pc, pc.from_bezier(*_bezier_guess(old, d)), safety=safety, tol=COARSE_TOL,
+                                  max_iter=maxiter)
+        except (_core.CoreError, ValueError) as e:
+            return {"start": d, "stage": "coarse", "error": str(e)}, None, None
+        ok = int(info["status"]) in (0, 1)
+        entry = {"start": d, "stage": "coarse", "intervals": COARSE, "converged": ok,
+                 "cost": float(pc.cost_of(z)) if ok else None, "status": int(info["status"]),
+                 "n_iter": int(info["n_iter"]), "n_eval": int(info["n_eval"]), "time": _time.perf_counter() - ts,
+                 "cpu": _time.process_time() - cs}
+        return entry, (np.array(z, copy=True) if ok else None), None
+
+    never = lambda entries: False            # noqa: E731 (every coarse start runs)
+    n = len(starts)
+    nw = _n_workers(workers, n, None)
+    coarse = _starts_parallel(run_coarse, n, never, nw, bar, True) if nw > 1 \
+        else _starts_serial(run_coarse, n, never, bar)
+    # the distinct coarse minima, cheapest first (two starts within 1e-3 found the same one)
+    minima = []
+    for i in sorted((i for i, r in enumerate(coarse) if r[1] is not None), key=lambda i: coarse[i][0]["cost"]):
+        c = coarse[i][0]["cost"]
+        if not any(abs(c - coarse[j][0]["cost"]) <= 1e-3 * c for j in minima):
+            minima.append(i)
+    history = [(e, None, None) for e, _, _ in coarse]
+    if not minima:
+        return None
+
+    def run_fine(i):
+        e, z, _ = coarse[i]
+        alpha = pc.alpha_of(z)
+        ref = lambda s: spline_basis(pc.t, pc.degree, s, (0,))[0] @ alpha.T   # noqa: E731
+        prob.set_points([])
+        entry, zf, pts = _run_start(prob, e["start"], lambda: _fit(prob, ref, float(z[0])), safety, tol, maxiter,
+                                    refine, s_fine)
+        entry["from"] = f"coarse {COARSE}"
+        return entry, zf, pts
+
+    first = [i for i in minima[:2] if coarse[i][0]["cost"] <= coarse[minima[0]][0]["cost"] * (1 + CLOSE)]
+    for group in (first, [i for i in minima if i not in first]):
+        if not group:
+            continue
+        if bar is not None:
+            bar.total = (bar.total or 0) + len(group)
+            bar.refresh()
+        nf = _n_workers(workers, len(group), None)
+        fine = _starts_parallel(lambda k: run_fine(group[k]), len(group), never, nf, bar, True) if nf > 1 \
+            else _starts_serial(lambda k: run_fine(group[k]), len(group), never, bar)
+        history += fine
+        if any(e.get("feasible") for e, _, _ in fine):
+            return history
+    return None
+
+
+def _fine_starts(prob, inits, run, guess, default, workers, bar):
+    """The starts ``inits`` on the problem's own mesh: a guess alone unless it fails (then the
+    starts); the default starts until two feasible ones agree on the cost (1e-3), at most all three:
+    one cold start alone lands in a dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28;
+    RK 0.4: 41.40 against 39.97); explicit starts every one."""
+    stop_on_success = guess is not None
+
     def enough(entries):
         """The stopping rule after these starts' entries (in start order)."""
         if stop_on_success and entries[-1].get("feasible"):
@@ -447,18 +547,14 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
             return any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:]))
         return False
 
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(inits), desc=f"gait {knee} {speed:g} m/s", leave=False)
-    try:
-        nw = _n_workers(workers, len(inits), guess)
-        every = not stop_on_success and not default      # explicit starts: every one is solved
-        results = _starts_parallel(run, len(inits), enough, nw, bar, every) if nw > 1 \
-            else _starts_serial(run, len(inits), enough, bar)
-    finally:
-        if bar is not None:
-            bar.close()
+    nw = _n_workers(workers, len(inits), guess)
+    every = not stop_on_success and not default      # explicit starts: every one is solved
+    return _starts_parallel(run, len(inits), enough, nw, bar, every) if nw > 1 \
+        else _starts_serial(run, len(inits), enough, bar)
+
+
+def _best_gait(prob, results, knee, speed, t0, n_out, s_fine):
+    """The Gait of the cheapest feasible of the starts' results (the least violated if none is)."""
     history, best = [], None
     for entry, z, pts in results:
         history.append(entry)
