@@ -163,11 +163,11 @@ def test_starts_stay_in_a_daemonic_worker():
     p.start()
     assert r.recv() is False
     p.join()
-    assert _n_workers(None, 3, None) == min(2, __import__("os").cpu_count())
-    assert _n_workers(None, 3, object()) == 1 and _n_workers(4, 2, None) == 2
+    assert _n_workers(None, 3) == min(2, __import__("os").cpu_count())
+    assert _n_workers(None, 1) == 1 and _n_workers(4, 2) == 2
     import threading
     out = []
-    t = threading.Thread(target=lambda: out.append(_n_workers(2, 3, None)))
+    t = threading.Thread(target=lambda: out.append(_n_workers(2, 3)))
     t.start()
     t.join()
     assert out == [1]                      # off the main thread (a threaded Dask worker): no fork

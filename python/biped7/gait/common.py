@@ -64,3 +64,19 @@ def bernstein(degree, s):
             B[:, k] = poly(s)
         out.append(B)
     return out
+
+
+def one_blas_thread(fn):
+    """Run ``fn`` with the BLAS libraries loaded in the process (numpy's, scipy's, IPOPT's) at one
+    thread, restored after (threadpoolctl). The gait code's products and least squares are of small
+    matrices, where a second BLAS thread only waits for a core: measured on 2 cores with another
+    process busy, CK 0.6 m/s: 3.0 s wall, four least-squares fits of 0.24 s each, against 1.7 s with
+    one thread (the fits then ~1 ms)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        from threadpoolctl import threadpool_limits
+        with threadpool_limits(limits=1, user_api="blas"):
+            return fn(*args, **kwargs)
+    return wrapper

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import GaitInfeasible
+from .common import GaitInfeasible, one_blas_thread
 from .result import Gait
 from .solve import optimize
 
@@ -66,6 +66,7 @@ def _sweeps(out, vs, changed, moved, passes, solve, origin):
             break
 
 
+@one_blas_thread
 def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes=3, seeds=None, progress=True,
             **options):
     """The minimum-torque gait of each walking speed, by continuation from both neighbours and an anchor.
@@ -132,43 +133,147 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=None, desc=f"gait library {knee}", unit="solve")
-
-    def solve(v, guess):
-        try:
-            g = optimize(knee, v, params=params, limits=limits, guess=guess, **options)
-        except GaitInfeasible as e:
-            g = e
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix_str(f"{v:.2f} m/s")
-        return g
-
-    out, prev, origin = {}, None, {}
     try:
-        for v in todo:                                        # 1. upward pass
-            out[v] = g = solve(v, None if prev is None else prev[1])
-            origin[v] = prev
-            if isinstance(g, GaitInfeasible):
-                if open_ended:
-                    break
-            else:
-                prev = (v, g)
-        vs = list(out)
-        ok = [v for v in vs if not isinstance(out[v], Exception)]
-        if anchors is None:
-            anchors = sorted({ok[len(ok) // 2], ok[-1]}) if len(ok) >= 3 else []
-        moved = set()
-        for a in anchors:                                     # 2. cold starts at the anchors
-            if a in out:
-                _keep(out, a, solve(a, None), moved, origin)
-        for v in vs:                                          # ... and the seeds
-            if v in seeds:
-                _keep(out, v, solve(v, seeds[v]), moved, origin)
-        _finish(out, vs, moved, anchors, passes, solve, True, origin)
+        solve = _solver(knee, params, limits, options, bar)
+        out = _explore(todo, open_ended, anchors, passes, seeds, solve)
+        if solve.coarse:
+            out = _polish(knee, out, params, limits, options, bar, open_ended)
     finally:
         if bar is not None:
             bar.close()
     return out
+
+
+def _coarse_level(options):
+    """Whether a library of these optimize options explores on the coarse mesh (its fine mesh is finer)."""
+    from .coarse import COARSE
+    return options.get("method", "ipopt") == "ipopt" and int(options.get("intervals", 12)) > COARSE + 2 \
+        and options.get("starts") is None
+
+
+class _solver:
+    """solve(v, guess) of a library's exploration -> a start's result or the GaitInfeasible: on the
+    coarse mesh (:mod:`.coarse`: a :class:`Coarse`, continued from ``guess``, a Coarse or a Gait, or
+    from the default starts) where the library's mesh is finer, else :func:`optimize` itself."""
+
+    def __init__(self, knee, params, limits, options, bar):
+        self.knee, self.params, self.limits, self.options, self.bar = knee, params, limits, options, bar
+        self.coarse = _coarse_level(options)
+        self._probs = {}
+
+    def _problem(self, v):
+        from .coarse import CoarseProblem
+        if v not in self._probs:
+            o = self.options
+            self._probs[v] = CoarseProblem(self.knee, v, self.params, self.limits, o.get("degree") or 5,
+                                           o.get("nodes", 3), o.get("cost", "motor"))
+        return self._probs[v]
+
+    def __call__(self, v, guess):
+        if self.coarse:
+            g = self._coarse(v, guess)
+        else:
+            try:
+                g = optimize(self.knee, v, params=self.params, limits=self.limits, guess=guess, **self.options)
+            except GaitInfeasible as e:
+                g = e
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"{v:.2f} m/s")
+        return g
+
+    def _coarse(self, v, guess):
+        cp = self._problem(v)
+        safety = self.options.get("safety") or 1e-3
+        if guess is not None:
+            c = cp.solve(cp.start_of(guess), "guess", safety)
+            if c is not None:
+                return c
+        d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))         # optimize's default starts
+        found = [cp.solve(cp.bezier_start(d), d, safety) for d in (d0, 0.8 * d0, 1.25 * d0)]
+        found = [c for c in found if c is not None]
+        if not found:
+            return GaitInfeasible(f"no {self.knee} gait at {v} m/s: no start converged on the coarse mesh", "coarse",
+                                  {})
+        return min(found, key=lambda c: c.cost)
+
+
+def _explore(todo, open_ended, anchors, passes, seeds, solve):
+    """Steps 1-4 of :func:`library` with ``solve``: speed -> its cheapest start (Gait or Coarse) or the
+    GaitInfeasible."""
+    out, prev, origin = {}, None, {}
+    for v in todo:                                            # 1. upward pass
+        out[v] = g = solve(v, None if prev is None else prev[1])
+        origin[v] = prev
+        if isinstance(g, GaitInfeasible):
+            if open_ended:
+                break
+        else:
+            prev = (v, g)
+    vs = list(out)
+    ok = [v for v in vs if not isinstance(out[v], Exception)]
+    if anchors is None:
+        anchors = sorted({ok[len(ok) // 2], ok[-1]}) if len(ok) >= 3 else []
+    moved = set()
+    for a in anchors:                                         # 2. cold starts at the anchors
+        if a in out:
+            _keep(out, a, solve(a, None), moved, origin)
+    for v in vs:                                              # ... and the seeds
+        if v in seeds:
+            _keep(out, v, solve(v, seeds[v]), moved, origin)
+    _finish(out, vs, moved, anchors, passes, solve, True, origin)
+    return out
+
+
+def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
+    """The fine gait of each speed of an exploration on the coarse mesh: :func:`optimize` from its
+    coarse minimum (its default starts if that fails), in increasing speed, each with the slower speed's
+    refinement points; a speed without a coarse minimum is solved from the fine gait of the next slower
+    speed, so that its GaitInfeasible names the fine problem's limit. Then each speed dearer than both
+    neighbours (by ``BUMP``) is solved from their fine gaits too, the cheaper kept: the coarse minima's
+    order is not always the fine ones' (CK 0.15 m/s: the cheapest coarse minimum of the exploration led
+    to 30.67, the neighbours' fine gaits to 28.67, a cold start to 19.72)."""
+    from dataclasses import replace
+    out, prev = {}, None
+    for v, c in coarse.items():
+        if isinstance(c, Exception):
+            c = prev
+        elif prev is not None:                    # the slower speed's refinement points
+            h = [e for e in prev.history if "points" in e]
+            c = replace(c, points=h[-1]["points"] if h else [])
+        out[v] = g = _fine_one(knee, v, c, params, limits, options)
+        if bar is not None:
+            bar.update(1)
+        if isinstance(g, Gait):
+            prev = g
+    while open_ended and out and isinstance(prev, Gait) and prev is out[max(out)]:
+        # the fine mesh walks where the coarse one stopped (CK 2.55 m/s): on upwards from the fine gaits
+        v = round(max(out) + STEP, 10)
+        out[v] = g = _fine_one(knee, v, prev, params, limits, options)
+        if bar is not None:
+            bar.update(1)
+        if isinstance(g, Gait):
+            prev = g
+    vs = list(out)
+    for i in range(1, len(vs) - 1):
+        c = [getattr(out[vs[i + d]], "cost", None) for d in (-1, 0, 1)]
+        # a bump: dearer than the mean of its neighbours (the cost is convex in the speed where it
+        # rises, ~v^3; measured CK 0.95 m/s 609 between 433 and 613)
+        if None in c or c[1] <= 0.5 * (c[0] + c[2]) * (1 + BUMP):
+            continue
+        for guess in (out[vs[i - 1]], out[vs[i + 1]], None):     # the neighbours, a cold start
+            out[vs[i]] = _cheaper(out[vs[i]], _fine_one(knee, vs[i], guess, params, limits, options))
+            if bar is not None:
+                bar.update(1)
+    return out
+
+
+def _fine_one(knee, v, guess, params, limits, options):
+    """optimize(knee, v, guess=guess) in this process, or the GaitInfeasible it raises."""
+    try:
+        return optimize(knee, v, params=params, limits=limits, guess=guess, workers=1, **options)
+    except GaitInfeasible as e:
+        return e
 
 
 def _keep(out, v, g, moved, origin, src=None):
@@ -232,18 +337,20 @@ def _check_seeds(seeds):
     return out
 
 
+@one_blas_thread
+def _explore_lib(knee, todo, open_ended, params, limits, anchors, passes, options):
+    """A knee's exploration (:func:`_explore`, on the coarse mesh where the options' mesh is finer)."""
+    return _explore(todo, open_ended, anchors, passes, {}, _solver(knee, params, limits, options, None))
+
+
+@one_blas_thread
 def _reseed(knee, lib, seeds, params, limits, passes, options):
-    """A finished library improved by seeds (another knee's gaits): each seeded speed solved from its
-    seed, kept where cheaper, and a change carried on by the sweeps and bump starts of :func:`library`."""
+    """An explored library improved by seeds (another knee's results on the same mesh): each seeded speed
+    solved from its seed, kept where cheaper, and a change carried on by the sweeps and bump starts of
+    :func:`library`."""
     out = dict(lib)
     vs = list(out)
-
-    def solve(v, guess):
-        try:
-            return optimize(knee, v, params=params, limits=limits, guess=guess, **options)
-        except GaitInfeasible as e:
-            return e
-
+    solve = _solver(knee, params, limits, options, None)
     moved, origin = set(), {}
     for v in vs:
         if v in seeds:
@@ -251,6 +358,9 @@ def _reseed(knee, lib, seeds, params, limits, passes, options):
     if moved:
         _finish(out, vs, moved, [], passes, solve, False, origin)
     return out
+
+
+_polish = one_blas_thread(_polish)
 
 
 def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anchors=None, passes=3, cross=True,
@@ -286,32 +396,32 @@ def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anch
     if "guess" in options or "seeds" in options:
         raise ValueError("guess/seeds: libraries() chooses each speed's start itself")
     _speed_list(speeds)                                       # bad speeds fail here, before any process starts
-    kw = dict(params=params, limits=limits, anchors=anchors, passes=passes, progress=False, **options)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(knees) * (2 if cross and len(knees) > 1 else 1), desc="gait libraries", unit="library")
 
     def others(libs, k):
         seeds = {}
         for o in knees:
             if o != k:
                 for v, g in libs[o].items():
-                    if isinstance(g, Gait) and (v not in seeds or g.cost < seeds[v].cost):
+                    if not isinstance(g, Exception) and (v not in seeds or g.cost < seeds[v].cost):
                         seeds[v] = g
         return seeds
 
+    todo, open_ended = _speed_list(speeds), speeds is None
+    coarse = _coarse_level(options)
+    stages = [(_explore_lib, lambda k, libs: (k, todo, open_ended, params, limits, anchors, passes, options))]
+    if cross and len(knees) > 1:
+        stages.append((_reseed, lambda k, libs: (k, libs[k], others(libs, k), params, limits, passes, options)))
+    if coarse:
+        stages.append((_polish, lambda k, libs: (k, libs[k], params, limits, options, None, open_ended)))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(knees) * len(stages), desc="gait libraries", unit="stage")
     try:
+        libs = {}
         if workers == 1 or len(knees) == 1:
-            libs = {}
-            for k in knees:
-                libs[k] = library(k, speeds, **kw)
-                if bar is not None:
-                    bar.update(1)
-            if cross and len(knees) > 1:
-                libs = {k: _reseed(k, libs[k], others(libs, k), params, limits, passes, options) for k in knees}
-                if bar is not None:
-                    bar.update(len(knees))
+            for fn, args in stages:
+                libs = _stage(fn, args, knees, libs, None, bar)
             return libs
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
@@ -319,23 +429,30 @@ def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anch
         # calls this without an ``if __name__ == "__main__"`` guard is not re-run in them (spawn would)
         ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         with ProcessPoolExecutor(max_workers=min(workers, len(knees)), mp_context=ctx) as ex:
-            fut = {k: ex.submit(library, k, speeds, **kw) for k in knees}
-            libs = {}
-            for k in knees:
-                libs[k] = fut[k].result()
-                if bar is not None:
-                    bar.update(1)
-            if cross and len(knees) > 1:
-                fut = {k: ex.submit(_reseed, k, libs[k], others(libs, k), params, limits, passes, options)
-                       for k in knees}
-                for k in knees:
-                    libs[k] = fut[k].result()
-                    if bar is not None:
-                        bar.update(1)
+            for fn, args in stages:
+                libs = _stage(fn, args, knees, libs, ex, bar)
         return libs
     finally:
         if bar is not None:
             bar.close()
+
+
+def _stage(fn, args, knees, libs, ex, bar):
+    """One stage of :func:`libraries` for every knee: fn(*args(knee, libs)), in the pool ``ex`` (None:
+    here, one knee after the other) -> knee -> its library."""
+    out = {}
+    if ex is None:
+        for k in knees:
+            out[k] = fn(*args(k, libs))
+            if bar is not None:
+                bar.update(1)
+        return out
+    fut = {k: ex.submit(fn, *args(k, libs)) for k in knees}
+    for k in knees:
+        out[k] = fut[k].result()
+        if bar is not None:
+            bar.update(1)
+    return out
 
 
 def fastest(lib):

@@ -8,7 +8,8 @@ import time as _time
 import numpy as np
 
 from .. import core as _core
-from .common import DEFAULT_LIMITS, GaitInfeasible
+from .coarse import coarse_intervals
+from .common import DEFAULT_LIMITS, GaitInfeasible, one_blas_thread
 from .dynamics import consistent_impact
 from .problem import _Evaluator, _Problem, _bounds
 from .result import Gait
@@ -103,11 +104,10 @@ _UNITS = {"normal_force": "N", "friction": "N", "cop": "m", "clearance": "m", "k
           "landing_scuff": "m/s", "periodicity": "(rad/s, m)"}
 
 
-# the default cold starts (:func:`_coarse_first`): solved first on this many intervals, to this tolerance,
-# and the coarse minima within CLOSE (relative) of the cheapest carried to the fine mesh
-COARSE = 4
-COARSE_TOL = 1e-6
+# the default cold starts (:func:`_coarse_first`): the coarse minima within CLOSE (relative) of the
+# cheapest are carried to the fine mesh
 CLOSE = 0.02
+SLACK_MAX = 0.5      # the most extra slack the refinement gives a point row (scaled)
 
 _METHODS = ("ipopt", "slsqp-bezier", "slsqp", "nelder-mead")
 _POSITIVE_LIMITS = ("clearance", "joint_speed", "torque", "knee_flexion_max")
@@ -288,6 +288,10 @@ def _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine):
         sf = np.maximum(sf, safety + 1.5 * extra)
         if rnd == refine:
             sf = np.maximum(sf, 10 * safety)    # still violated between the points: more slack
+        # at most a quarter of a two-sided row's width (scaled -1..1): a violation between the points
+        # larger than that (RK 2.0 m/s from a coarse start: joint speed 4.6 rad/s) would otherwise
+        # cross the bounds (IPOPT: invalid problem); the added points do the rest
+        sf = np.minimum(sf, SLACK_MAX)
         # the fine phases where a point constraint is violated join the constraint points
         s_old = prob.s_pts
         prob.set_points(np.concatenate([prob.s_pts, bad]))
@@ -308,8 +312,23 @@ def _run_start(prob, d, make, safety, tol, maxiter, refine, s_fine):
     msg = info["status_msg"]
     entry = {"start": d, "cost": cost, "feasible": ok, "margins": margins, "n_eval": nit, "rounds": rounds,
              "status": int(info["status"]), "message": msg.decode() if isinstance(msg, bytes) else str(msg),
-             "time": _time.perf_counter() - ts, "cpu": _time.process_time() - cs, "points": prob.s_pts.tolist()}
+             "time": _time.perf_counter() - ts, "cpu": _time.process_time() - cs,
+             "points": _active_points(prob, info).tolist()}
     return entry, np.array(z, copy=True), prob.s_pts.copy()
+
+
+def _active_points(prob, info, rel=1e-6):
+    """The constraint points a continuation from this solve inherits: those where a point row is active
+    at the solution (IPOPT's multiplier above ``rel`` of the largest), the rest being where the mesh puts
+    its own. Without this choice a library's points piled up from speed to speed (CK, 0.1 to 2.55 m/s:
+    49 to 129 points, the iterations dearer in proportion)."""
+    lam = np.abs(np.asarray(info.get("mult_g", []), dtype=float))
+    n = prob.s_pts.size
+    if lam.size < 21 * n:
+        return prob.s_pts.copy()
+    lp = lam[:21 * n].reshape(n, 21).max(axis=1)
+    top = float(lp.max()) if lp.size else 0.0
+    return prob.s_pts[lp > rel * top] if top > 0 else prob.s_pts[:0]
 
 
 def _starts_serial(run, n, enough, bar):
@@ -335,11 +354,11 @@ def _fork_ok():
         and not mp.current_process().daemon and threading.current_thread() is threading.main_thread()
 
 
-def _n_workers(workers, n, guess):
-    """Processes for the starts: ``workers``, or by default up to 2 (cores allowing) for independent
-    cold starts; 1 (in this process) for a continuation (its first start nearly always succeeds)."""
+def _n_workers(workers, n):
+    """Processes for ``n`` independent starts: ``workers``, or by default up to 2 (cores allowing); 1
+    (in this process) for one start (a continuation: the other starts only if it fails)."""
     if workers is None:
-        if guess is not None or n < 2:
+        if n < 2:
             return 1
         workers = min(2, _os.cpu_count() or 1)
     workers = min(int(workers), n)
@@ -428,7 +447,7 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
     # between the points are where this gait's will be, so the first solve usually needs no re-solve
     # (not its rows' extra slack: inherited from speed to speed it would only grow, and measured 18 %
     # above the minimum at 0.3 m/s after a library from 0.1 m/s)
-    inherited = []
+    inherited = list(getattr(guess, "points", []))       # a Coarse start: the points it carries
     if guess is not None:
         h = [e for e in getattr(guess, "history", []) if "points" in e]
         if h and len(np.atleast_1d(getattr(guess, "knots", []))) == len(prob.t):
@@ -444,24 +463,31 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         from tqdm import tqdm
         bar = tqdm(total=len(inits), desc=f"gait {knee} {speed:g} m/s", leave=False)
     try:
-        if default and guess is None and prob.intervals > COARSE:
-            found = _coarse_first(prob, old, starts, safety, tol, maxiter, refine, s_fine, workers, bar)
-            if found is not None:
-                return _best_gait(prob, found, knee, speed, t0, n_out, s_fine)
+        done = []
+        if guess is not None:                 # a continuation: the other starts only if it fails
+            done = _starts_serial(run, 1, lambda entries: True, bar)
+            if done[0][0].get("feasible"):
+                return _best_gait(prob, done, knee, speed, t0, n_out, s_fine)
+        if default and prob.intervals > coarse_intervals(speed):
+            found, ok = _coarse_first(prob, starts, safety, tol, maxiter, refine, s_fine, workers, bar)
+            done += found
+            if ok:
+                return _best_gait(prob, done, knee, speed, t0, n_out, s_fine)
             # no coarse start led to a feasible gait: the default starts on this mesh, as before
-        return _best_gait(prob, _fine_starts(prob, inits, run, guess, default, workers, bar), knee, speed, t0,
-                          n_out, s_fine)
+        k = 1 if guess is not None else 0         # the starts after the guess
+        rest = _fine_starts(len(inits) - k, lambda i: run(i + k), default, workers, bar)
+        return _best_gait(prob, done + rest, knee, speed, t0, n_out, s_fine)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _coarse_first(prob, old, starts, safety, tol, maxiter, refine, s_fine, workers, bar):
-    """The default cold starts: each solved on a coarse mesh (``COARSE`` intervals, no refinement), the
+def _coarse_first(prob, starts, safety, tol, maxiter, refine, s_fine, workers, bar):
+    """The default cold starts: each solved on the coarse mesh (:mod:`.coarse`, no refinement), the
     cheapest coarse minimum (and a distinct one within ``CLOSE`` of it) then solved on the problem's
     mesh from its design, refined; the other coarse minima too if none of those is feasible. Returns
-    the results for :func:`_best_gait` (coarse entries first, without a design), or None if no
-    carried start gave a feasible gait (the caller then runs the default starts on the fine mesh).
+    (the results for :func:`_best_gait`: coarse entries first, without a design; whether a carried
+    start gave a feasible gait: if not, the caller runs the default starts on the fine mesh).
 
     Why: the coarse problem has the fine one's basins but few of its local minima, at a third of the
     cost an iteration (measured, 4 against 12 intervals, the three default starts at CK and RK 0.2,
@@ -469,88 +495,77 @@ def _coarse_first(prob, old, starts, safety, tol, maxiter, refine, s_fine, worke
     cheapest one reached each case's multi-start minimum on the fine mesh, RK 0.4 m/s below the first
     fine start's 41.40: 39.97), where a cold start on the fine mesh took 0.6-3.6 s and the three of them
     disagreed in 4 of the 8 cases."""
-    from .transcription import SplineProblem, solve_ipopt, spline_basis
-    pc = SplineProblem(prob.knee, prob.speed, prob.params, prob.degree, prob.limits, COARSE, prob.nodes,
-                       prob.cost_kind)
+    from .coarse import CoarseProblem
+    cp = CoarseProblem(prob.knee, prob.speed, prob.params, prob.limits, prob.degree, prob.nodes, prob.cost_kind)
 
     def run_coarse(i):
         d = float(starts[i])
-        ts, cs = _time.perf_counter(), _time.process_time()
-        pc.set_points([])
         try:
-            z, info = solve_ipopt(pc, pc.from_bezier(*_bezier_guess(old, d)), safety=safety, tol=COARSE_TOL,
-                                  max_iter=maxiter)
+            z0 = cp.bezier_start(d)
         except (_core.CoreError, ValueError) as e:
             return {"start": d, "stage": "coarse", "error": str(e)}, None, None
-        ok = int(info["status"]) in (0, 1)
-        entry = {"start": d, "stage": "coarse", "intervals": COARSE, "converged": ok,
-                 "cost": float(pc.cost_of(z)) if ok else None, "status": int(info["status"]),
-                 "n_iter": int(info["n_iter"]), "n_eval": int(info["n_eval"]), "time": _time.perf_counter() - ts,
-                 "cpu": _time.process_time() - cs}
-        return entry, (np.array(z, copy=True) if ok else None), None
+        c = cp.solve(z0, d, safety=safety, maxiter=maxiter)
+        entry = {"start": d, "stage": "coarse", "intervals": cp.prob.intervals, "converged": c is not None,
+                 "cost": None if c is None else c.cost, "n_iter": 0 if c is None else c.n_iter,
+                 "n_eval": 0 if c is None else c.n_eval,
+                 "cpu": None if c is None else c.cpu}
+        return entry, c, None
 
     never = lambda entries: False            # noqa: E731 (every coarse start runs)
     n = len(starts)
-    nw = _n_workers(workers, n, None)
+    nw = _n_workers(workers, n)
     coarse = _starts_parallel(run_coarse, n, never, nw, bar, True) if nw > 1 \
         else _starts_serial(run_coarse, n, never, bar)
     # the distinct coarse minima, cheapest first (two starts within 1e-3 found the same one)
     minima = []
-    for i in sorted((i for i, r in enumerate(coarse) if r[1] is not None), key=lambda i: coarse[i][0]["cost"]):
-        c = coarse[i][0]["cost"]
-        if not any(abs(c - coarse[j][0]["cost"]) <= 1e-3 * c for j in minima):
+    for i in sorted((i for i, r in enumerate(coarse) if r[1] is not None), key=lambda i: coarse[i][1].cost):
+        c = coarse[i][1].cost
+        if not any(abs(c - coarse[j][1].cost) <= 1e-3 * c for j in minima):
             minima.append(i)
     history = [(e, None, None) for e, _, _ in coarse]
     if not minima:
-        return None
+        return history, False
 
     def run_fine(i):
-        e, z, _ = coarse[i]
-        alpha = pc.alpha_of(z)
-        ref = lambda s: spline_basis(pc.t, pc.degree, s, (0,))[0] @ alpha.T   # noqa: E731
+        c = coarse[i][1]
         prob.set_points([])
-        entry, zf, pts = _run_start(prob, e["start"], lambda: _fit(prob, ref, float(z[0])), safety, tol, maxiter,
-                                    refine, s_fine)
-        entry["from"] = f"coarse {COARSE}"
+        entry, zf, pts = _run_start(prob, c.start, lambda: _fit(prob, lambda s: c.reference(s)[0], c.period),
+                                    safety, tol, maxiter, refine, s_fine)
+        entry["from"] = f"coarse {cp.prob.intervals}"
         return entry, zf, pts
 
-    first = [i for i in minima[:2] if coarse[i][0]["cost"] <= coarse[minima[0]][0]["cost"] * (1 + CLOSE)]
+    first = [i for i in minima[:2] if coarse[i][1].cost <= coarse[minima[0]][1].cost * (1 + CLOSE)]
     for group in (first, [i for i in minima if i not in first]):
         if not group:
             continue
         if bar is not None:
             bar.total = (bar.total or 0) + len(group)
             bar.refresh()
-        nf = _n_workers(workers, len(group), None)
+        nf = _n_workers(workers, len(group))
         fine = _starts_parallel(lambda k: run_fine(group[k]), len(group), never, nf, bar, True) if nf > 1 \
             else _starts_serial(lambda k: run_fine(group[k]), len(group), never, bar)
         history += fine
         if any(e.get("feasible") for e, _, _ in fine):
-            return history
-    return None
+            return history, True
+    return history, False
 
 
-def _fine_starts(prob, inits, run, guess, default, workers, bar):
-    """The starts ``inits`` on the problem's own mesh: a guess alone unless it fails (then the
-    starts); the default starts until two feasible ones agree on the cost (1e-3), at most all three:
-    one cold start alone lands in a dearer local minimum too often (RK 0.3 m/s: 25.34 against 20.28;
-    RK 0.4: 41.40 against 39.97); explicit starts every one."""
-    stop_on_success = guess is not None
+def _fine_starts(n, run, default, workers, bar):
+    """``n`` starts ``run(i)`` on the problem's own mesh: the default starts until two feasible ones
+    agree on the cost (1e-3), at most all three (one cold start alone lands in a dearer local minimum
+    too often: RK 0.3 m/s 25.34 against 20.28; RK 0.4 41.40 against 39.97); explicit starts every one."""
 
     def enough(entries):
         """The stopping rule after these starts' entries (in start order)."""
-        if stop_on_success and entries[-1].get("feasible"):
-            return True       # the first start succeeded: the others only back it up
-        if default and guess is None:
+        if default:
             costs = sorted(h["cost"] for h in entries if h.get("feasible"))
             # two starts found the same gait: the cheapest found is not one start's accident
             return any(b - a <= 1e-3 * a for a, b in zip(costs, costs[1:]))
         return False
 
-    nw = _n_workers(workers, len(inits), guess)
-    every = not stop_on_success and not default      # explicit starts: every one is solved
-    return _starts_parallel(run, len(inits), enough, nw, bar, every) if nw > 1 \
-        else _starts_serial(run, len(inits), enough, bar)
+    nw = _n_workers(workers, n)
+    return _starts_parallel(run, n, enough, nw, bar, not default) if nw > 1 \
+        else _starts_serial(run, n, enough, bar)
 
 
 def _best_gait(prob, results, knee, speed, t0, n_out, s_fine):
@@ -577,6 +592,7 @@ def _bezier_guess(old, d):
     return old.alpha_of(zb), zb[0]
 
 
+@one_blas_thread
 def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=3, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
              maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor",

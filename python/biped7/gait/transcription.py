@@ -444,13 +444,13 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
         nlp.add_option(k, v)
     for k, v in dict(IPOPT_OPTIONS, **(options or {})).items():
         nlp.add_option(k, v)
-    if warm is None:
-        z, info = nlp.solve(np.clip(z0, lb, ub))
-    else:
+    kw = {}
+    if warm is not None:
         for k in ("warm_start_bound_push", "warm_start_bound_frac", "warm_start_slack_bound_push",
                   "warm_start_slack_bound_frac", "warm_start_mult_bound_push"):
             nlp.add_option(k, WARM_PUSH)
         nlp.add_option("warm_start_init_point", "yes")
-        z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=warm[0], zl=warm[1], zu=warm[2])
+        kw = dict(lagrange=warm[0], zl=warm[1], zu=warm[2])
+    z, info = nlp.solve(np.clip(z0, lb, ub), **kw)
     info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
     return z, info
