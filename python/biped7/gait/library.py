@@ -17,6 +17,9 @@ CHANGE = 1e-3        # ... and is carried on to its neighbours only if cheaper b
 SKIP_ECHOES = True   # never re-solve a speed from a neighbour continued from its own present gait (False: the
                      # library before 2026-12-18 16:00, with CHANGE = REL; benchmarks/bench_library.py's peer)
 BUMP = 1e-3          # a speed dearer than both neighbours by more than this (relative) is cold-started
+COLD_BUMP_MAX = 1.0  # m/s: the fastest speed a fine-mesh bump is also cold-started at
+FINE_BUMP = 5e-3     # on the fine mesh, a speed dearer than its neighbours' mean by more than this is
+                     # solved from them again
 
 
 def _cheaper(a, b):
@@ -72,7 +75,11 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
     """The minimum-torque gait of each walking speed, by continuation from both neighbours and an anchor.
 
     The problem has local minima, and a continuation in one direction can follow a dearer branch for
-    many speeds (CK continued upwards from 0.1 m/s: 23.1 at 0.2 m/s against the minimum 8.9). So:
+    many speeds (CK continued upwards from 0.1 m/s: 23.1 at 0.2 m/s against the minimum 8.9). So the
+    library explores (steps 1-4) on the coarse mesh of :mod:`biped7.gait.coarse` (4 intervals, 6 for
+    slow gaits; a solve there costs ~0.1 s), where the mesh asked (``intervals``, default 12) is finer,
+    then solves each speed once on that mesh from its coarse minimum (step 5); on a mesh of at most 6
+    intervals (or with ``starts=``) steps 1-4 are :func:`optimize` itself and there is no step 5:
 
     1. upward pass: each speed from the gait of the next slower one (the default starts if that fails);
     2. anchors: a cold :func:`optimize` (several starts, the cheapest kept) at each anchor speed, kept
@@ -82,10 +89,15 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
        sweeps, ending when none changes so (smaller gains are kept, not carried on: measured on
        0.1-0.6 m/s, the third sweep's gains were all below 1e-4);
     4. a speed still dearer than both neighbours (a bump in cost against speed) is cold-started too,
-       and a cheaper gait found so is swept both ways as in 3.
+       and a cheaper gait found so is swept both ways as in 3;
+    5. each speed, upwards, solved on the asked mesh from its coarse minimum, with the constraint
+       points where the slower speed's gait has an active constraint; then a speed dearer than the
+       mean of its neighbours (a bump: the cost is convex in the speed where it rises) is solved from
+       both neighbours' gaits and cold as well, the cheapest kept. Open-ended, the speeds go on
+       upwards from the fastest fine gait while the fine mesh finds one.
 
-    At the end no speed's gait is dearer (by more than 0.1 %) than the continuation of its neighbours'
-    gaits, and each anchor speed is at least as cheap as a cold start. :func:`libraries` builds the
+    At the end of step 4 no speed is dearer (by more than 0.1 %) than the continuation of its
+    neighbours, and each anchor speed is at least as cheap as a cold start. :func:`libraries` builds the
     libraries of both knees at once (two processes).
 
     Parameters
@@ -236,12 +248,13 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
     from dataclasses import replace
     out, prev = {}, None
     for v, c in coarse.items():
-        if isinstance(c, Exception):
+        alone = isinstance(c, Exception) and prev is not None   # no coarse minimum: the slower fine gait only
+        if alone:
             c = prev
         elif prev is not None:                    # the slower speed's refinement points
             h = [e for e in prev.history if "points" in e]
             c = replace(c, points=h[-1]["points"] if h else [])
-        out[v] = g = _fine_one(knee, v, c, params, limits, options)
+        out[v] = g = _fine_one(knee, v, c, params, limits, options, not alone)
         if bar is not None:
             bar.update(1)
         if isinstance(g, Gait):
@@ -249,29 +262,38 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
     while open_ended and out and isinstance(prev, Gait) and prev is out[max(out)]:
         # the fine mesh walks where the coarse one stopped (CK 2.55 m/s): on upwards from the fine gaits
         v = round(max(out) + STEP, 10)
-        out[v] = g = _fine_one(knee, v, prev, params, limits, options)
+        out[v] = g = _fine_one(knee, v, prev, params, limits, options, False)
         if bar is not None:
             bar.update(1)
         if isinstance(g, Gait):
             prev = g
     vs = list(out)
-    for i in range(1, len(vs) - 1):
+
+    def bump(i):
+        """Dearer than the mean of its neighbours by FINE_BUMP (the cost is convex in the speed where it
+        rises, ~v^3; measured CK 0.95 m/s: 609 between 433 and 613)."""
         c = [getattr(out[vs[i + d]], "cost", None) for d in (-1, 0, 1)]
-        # a bump: dearer than the mean of its neighbours (the cost is convex in the speed where it
-        # rises, ~v^3; measured CK 0.95 m/s 609 between 433 and 613)
-        if None in c or c[1] <= 0.5 * (c[0] + c[2]) * (1 + BUMP):
-            continue
-        for guess in (out[vs[i - 1]], out[vs[i + 1]], None):     # the neighbours, a cold start
+        return None not in c and c[1] > 0.5 * (c[0] + c[2]) * (1 + FINE_BUMP)
+
+    for i in range(1, len(vs) - 1):
+        # from the neighbours' gaits, then (still a bump) a cold start: measured useful at the slow end
+        # (CK 0.15 m/s: 19.72 against 28.67 from the neighbours), dear and far off fast (CK 1.7 m/s:
+        # 5188 against 3184; 2.3 m/s: 7767 against 7572)
+        for guess in (out[vs[i - 1]], out[vs[i + 1]], None):
+            if not bump(i) or (guess is None and vs[i] > COLD_BUMP_MAX):
+                break
             out[vs[i]] = _cheaper(out[vs[i]], _fine_one(knee, vs[i], guess, params, limits, options))
             if bar is not None:
                 bar.update(1)
     return out
 
 
-def _fine_one(knee, v, guess, params, limits, options):
-    """optimize(knee, v, guess=guess) in this process, or the GaitInfeasible it raises."""
+def _fine_one(knee, v, guess, params, limits, options, fallback=True):
+    """optimize(knee, v, guess=guess) in this process, or the GaitInfeasible it raises (``fallback``
+    False: from the guess alone, no default starts if it fails)."""
     try:
-        return optimize(knee, v, params=params, limits=limits, guess=guess, workers=1, **options)
+        return optimize(knee, v, params=params, limits=limits, guess=guess, workers=1, _fallback=fallback,
+                        **options)
     except GaitInfeasible as e:
         return e
 

@@ -278,8 +278,8 @@ def _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine):
         _, _, pp, _, raw = prob.terms(z, s_fine)
         margins = raw["natural"]
         bad = _violated_minima(s_fine, pp)
-        if bad.size == 0 or rnd == refine + 1:
-            break
+        if bad.size == 0 or rnd == refine + 1 or int(info["status"]) not in (0, 1):
+            break         # (a solve that failed is not refined: measured 4 x 300 iterations at CK 2.6 m/s)
         # a row violated between the points gets that violation (x1.5) as extra slack, and the
         # phases of its dips join the constraint points
         short = np.maximum(-pp.min(axis=0), 0.0)
@@ -428,7 +428,10 @@ def _starts_parallel(run, n, enough, workers, bar, eager=False):
 
 
 def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, starts, guess, n_out, fine, refine,
-                    maxiter, safety, tol, progress, t0, cost, workers=None):
+                    maxiter, safety, tol, progress, t0, cost, workers=None, fallback=True):
+    """optimize's 'ipopt' method; ``fallback`` False: a guess alone, no other start if it fails (a
+    library's continuation beyond its last gait: measured 66 s for the default starts' failures at
+    CK 2.6 m/s, against ~5 s for the guess alone, and the same GaitInfeasible)."""
     from .problem import _Problem
     from .transcription import SplineProblem
     prob = SplineProblem(knee, speed, params, degree, limits, intervals, nodes, cost)
@@ -466,7 +469,7 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
         done = []
         if guess is not None:                 # a continuation: the other starts only if it fails
             done = _starts_serial(run, 1, lambda entries: True, bar)
-            if done[0][0].get("feasible"):
+            if done[0][0].get("feasible") or not fallback:
                 return _best_gait(prob, done, knee, speed, t0, n_out, s_fine)
         if default and prob.intervals > coarse_intervals(speed):
             found, ok = _coarse_first(prob, starts, safety, tol, maxiter, refine, s_fine, workers, bar)
@@ -596,7 +599,7 @@ def _bezier_guess(old, d):
 def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals=12, nodes=3, limits=None,
              starts=None, guess=None, n_grid=31, n_quad=24, n_out=201, fine=401, refine=2, maxiter=None,
              maxfev=20000, safety=None, tol=1e-8, strict=True, progress=False, agree=1e-4, cost="motor",
-             workers=None):
+             workers=None, _fallback=True):
     """A minimum-torque periodic gait of the knee design at the walking speed.
 
     Parameters
@@ -677,7 +680,8 @@ def optimize(knee, speed, *, params=None, method="ipopt", degree=None, intervals
     if method == "ipopt":
         gait, prob = _optimize_ipopt(knee, speed, params, 5 if degree is None else degree, limits, intervals,
                                      nodes, starts, guess, n_out, fine, refine, 300 if maxiter is None else maxiter,
-                                     1e-3 if safety is None else safety, tol, progress, t0, cost, workers)
+                                     1e-3 if safety is None else safety, tol, progress, t0, cost, workers,
+                                     _fallback or guess is None)
         if strict and not gait.feasible:
             raise _infeasible(knee, speed, gait, prob)
         return gait
