@@ -173,16 +173,35 @@ def test_starts_stay_in_a_daemonic_worker():
     assert out == [1]                      # off the main thread (a threaded Dask worker): no fork
 
 
-def test_nlp_gradient_jacobian_and_hessian_against_differences():
+@pytest.mark.parametrize("screened", [False, True])
+def test_nlp_gradient_jacobian_and_hessian_against_differences(screened):
     """The transcription's cost gradient, constraint Jacobian and Lagrangian Hessian (what IPOPT is
-    given) against central differences of its values and of its exact gradient."""
+    given) against central differences of its values and of its exact gradient; screened: with a
+    random half of the point rows left out (SplineProblem.set_active), the NLP's rows are those rows
+    of the full one, in order, and IPOPT's sparsity pattern holds every nonzero of its Jacobian."""
     prob = TR.SplineProblem("RK", 0.4, None, 5, None, 2, 3)
     from biped7.gait.problem import _Problem
     old = _Problem("RK", 0.4, None, 5, None, n_grid=3, n_quad=4)
     zb = old.guess(0.32)
     z = prob.from_bezier(old.alpha_of(zb), zb[0])
     z = z + 0.01 * np.random.default_rng(0).standard_normal(z.size)
+    if screened:
+        _, g_full, _, J_full = prob.nlp(z)
+        n = prob.s_pts.size
+        mask = np.random.default_rng(2).random((n, 21)) < 0.5
+        prob.set_active(mask)
+        keep = np.concatenate([mask.ravel(), np.ones(18, bool)])
     cost, g, grad, J = prob.nlp(z)
+    if screened:
+        assert g.size == mask.sum() + 18
+        assert np.array_equal(g, g_full[keep])
+        assert np.max(np.abs(J - J_full[keep])) < 1e-12 * np.max(np.abs(J_full))     # (summation order)
+        lo, hi = prob.nlp_bounds(1e-3)
+        assert lo.size == hi.size == g.size
+        ad = TR._IpoptAdapter(prob, 1.0)
+        outside = np.ones(J.shape, bool)
+        outside[ad.rows, ad.cols] = False
+        assert not np.any(J[outside])
     h = 1e-6
     numg, numJ = np.empty_like(grad), np.empty_like(J)
     for k in range(z.size):
@@ -208,6 +227,50 @@ def test_nlp_gradient_jacobian_and_hessian_against_differences():
         numH[:, k] = (gl(a) - gl(b)) / (2 * h)
     assert np.allclose(H, H.T)
     assert np.max(np.abs(H - numH)) < 1e-5 * np.max(np.abs(numH))
+
+
+def test_a_screened_solve_is_the_full_solve(monkeypatch):
+    """Constraint screening (transcription.SCREEN, off by default): a continuation solved with the far
+    point rows left out of IPOPT's problem reaches the minimum of the solve with every row (1e-6), feasible
+    on the fine grid, and IPOPT was given fewer rows."""
+    opts = dict(intervals=6, nodes=3)
+    g1 = G.optimize("RK", 0.4, **opts)
+    full = G.optimize("RK", 0.45, guess=g1, **opts)
+    monkeypatch.setattr(TR, "SCREEN", 0.5)
+    scr = G.optimize("RK", 0.45, guess=g1, **opts)
+    rounds = [r for h in scr.history for r in h.get("rounds", [])]
+    assert rounds and all(r[3] > 100 for r in rounds)          # rows screened out of every solve
+    assert [r[3] for h in full.history for r in h.get("rounds", [])] == [0] * len(full.history[0]["rounds"])
+    assert scr.feasible and all(v >= 0 for v in scr.margins.values())
+    assert abs(scr.cost - full.cost) < 1e-6 * full.cost
+
+
+def test_a_screened_row_that_binds_is_admitted_back():
+    """Start: the gait of a torque limit at 0.6 of the free gait's peak torque P; solved with the limit
+    at 0.8 P and the rows screened at 0.2: every torque row of the start (at most 0.6 P, a slack of at
+    least 0.25) is left out, the screened problem's minimum exceeds 0.8 P, the violated torque rows are
+    admitted back, and the solution meets the limit at every point (less the safety) with a torque at
+    it, at the minimum of the solve given every row from the same start."""
+    from biped7.gait.solve import _fit
+    opts = dict(intervals=6, nodes=3)
+    P = float(np.max(G.optimize("CK", 0.45, **opts).peak_torques))
+    tight = G.optimize("CK", 0.45, limits={"torque": 0.6 * P}, **opts)
+    lim = 0.8 * P
+    prob = TR.SplineProblem("CK", 0.45, None, 5, {"torque": lim}, 6, 3)
+    z0 = _fit(prob, lambda s: tight.reference(s)[0], tight.period)
+    start_torque = np.abs(prob.evaluate(prob.alpha_of(z0), z0[0])["Gamma"])
+    assert np.max(start_torque) < 0.601 * P
+    # the torque rows' slacks at the start: 1 - |Gamma| / limit less the safety, all above 0.2
+    assert np.max(np.abs(prob.point_slacks(z0, 1e-3)[:, 15:21] - (1 - start_torque / lim - 1e-3))) < 1e-9
+    assert np.min(prob.point_slacks(z0, 1e-3)[:, 15:21]) > 0.2
+    z, info = TR.solve_ipopt(prob, z0, screen=0.2, max_iter=300)
+    assert info["status"] in (0, 1) and info["admitted"] > 0 and info["screened"] > 0
+    torque = np.abs(prob.evaluate(prob.alpha_of(z), z[0])["Gamma"])
+    assert np.max(torque) <= lim * (1 - 1e-3) * (1 + 1e-9)
+    assert np.max(torque) > lim * (1 - 2e-3)                  # the limit binds
+    assert np.min(prob.point_slacks(z, 1e-3)) > -1e-9          # and every other row holds at every point
+    zf, _ = TR.solve_ipopt(prob, z0, screen=None, max_iter=300)
+    assert abs(prob.cost_of(z) - prob.cost_of(zf)) < 1e-6 * prob.cost_of(zf)
 
 
 def test_the_minimum_converges_under_mesh_refinement():

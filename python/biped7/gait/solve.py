@@ -264,8 +264,11 @@ def _make_spline_gait(prob, z, elapsed, n_out, s_fine, history):
 def _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine):
     """IPOPT solves of one start with the refinement: the phases of the dips below a bound between the
     constraint points join them, the violated rows get 1.5 x their violation as extra slack, up to
-    ``refine`` times, then once more with 10 x ``safety``. Returns (z, info, natural margins on
-    s_fine, rounds [(points, iterations, status)], evaluations)."""
+    ``refine`` times, then once more with 10 x ``safety``. Each solve screens the point rows far inside
+    their bounds out of IPOPT's NLP and admits them back if they end violated (:func:`solve_ipopt`): the
+    solution meets every row at every point, and then on s_fine. Returns (z, info, natural margins on
+    s_fine, rounds [(points, iterations, status, point rows screened out, rows admitted back)],
+    evaluations)."""
     nit = 0
     rounds = []
     sf = np.full(21, float(safety))
@@ -274,7 +277,8 @@ def _solve_refined(prob, z, safety, tol, maxiter, refine, s_fine):
         # a re-solve starts from the last solution and its multipliers (carried to the new points)
         z, info = solve_ipopt(prob, z, safety=sf, tol=tol, max_iter=maxiter, warm=warm)
         nit += int(info.get("n_eval", 0))
-        rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"])))
+        rounds.append((prob.s_pts.size, int(info["n_iter"]), int(info["status"]), int(info["screened"]),
+                       int(info["admitted"])))
         _, _, pp, _, raw = prob.terms(z, s_fine)
         margins = raw["natural"]
         bad = _violated_minima(s_fine, pp)

@@ -133,6 +133,16 @@ class SplineProblem(_Problem):
         self.iend = s.size - 1
         E3 = self.E.reshape(6, self.nc, -1)
         self.BE = [np.einsum("ij,cjk->ick", b, E3) for b in self.B]     # (n, 6, n_free) each
+        self.set_active(None)
+
+    def set_active(self, active=None):
+        """The point rows given to the NLP (:meth:`nlp`, :meth:`nlp_bounds`, :meth:`hessian`): a
+        (points, 21) mask, None every row. The screened rows stay defined (:meth:`point_slacks`): only
+        the NLP leaves them out (:func:`solve_ipopt` checks them after its solve)."""
+        n = self.s_pts.size
+        a = np.ones((n, 21), bool) if active is None else np.array(active, dtype=bool).reshape(n, 21)
+        self.active = a
+        self._ip, self._ir = np.nonzero(a)       # the point and the row of each NLP point row, in order
         self._last = None
 
     # ---- unknowns --------------------------------------------------------------------------
@@ -214,7 +224,14 @@ class SplineProblem(_Problem):
         return S
 
     def nlp_bounds(self, safety, end_safety=1e-6):
-        """Lower and upper bounds of the constraint vector (points, then the end rows), tightened by
+        """Lower and upper bounds of the constraint vector (the active point rows, then the end rows)
+        of :meth:`nlp`."""
+        lo, hi, lo_e, hi_e = self._bounds(safety, end_safety)
+        a = self.active
+        return np.concatenate([lo[a], lo_e, np.zeros(8)]), np.concatenate([hi[a], hi_e, np.zeros(8)])
+
+    def _bounds(self, safety, end_safety=1e-6):
+        """Bounds of every point row (points, 21) and of the touchdown inequalities (10), tightened by
         ``safety`` on the (scaled) point rows, so that the constraints hold between the points too,
         and by ``end_safety`` on the touchdown rows (imposed where they apply). ``safety``: one number,
         or one per point row (21: a row that dipped below its bound between the points gets more)."""
@@ -238,8 +255,19 @@ class SplineProblem(_Problem):
         lo, hi = lo + sf, hi - sf
         lo_e, hi_e = lo_e + end_safety, hi_e - end_safety
         lo[:, 7:9] = np.where(np.isfinite(lo[:, 7:9]), lo[:, 7:9], -np.inf)
-        eq = np.zeros(8)
-        return np.concatenate([lo.ravel(), lo_e, eq]), np.concatenate([hi.ravel(), hi_e, eq])
+        return lo, hi, lo_e, hi_e
+
+    def point_slacks(self, z, safety):
+        """The scaled slack of every point row (points, 21) at z inside its bounds tightened by
+        ``safety`` (negative: violated; the distance to the nearer bound of a two-sided row)."""
+        T = float(z[0])
+        a = self.alpha_of(z).T
+        B0, B1, B2 = self.B
+        V, _ = self.core.gait_points(B0 @ a, B1 @ a / T, B2 @ a / T ** 2, jacobian=False)
+        g = V @ self._point_rows().T
+        lo, hi, _, _ = self._bounds(safety)
+        with np.errstate(invalid="ignore"):
+            return np.minimum(g - lo, hi - g)
 
     @property
     def _end_scale(self):
@@ -274,10 +302,15 @@ class SplineProblem(_Problem):
         gG = 2 * (self.w_pts[:, None] * G * self.cw) / self.speed      # d cost / d Gamma_i
         g_cost_u = np.einsum("ic,icq->iq", gG, J[:, _G:_G + 6])         # (n, 18)
         grad = np.einsum("iq,iqz->z", g_cost_u, U)
-        # point rows
+        # the active point rows (:meth:`set_active`)
         S = self._point_rows()
-        gp = V @ S.T
-        Jp = np.matmul(S @ J, U).reshape(-1, nz)
+        ip, ir = self._ip, self._ir
+        gp = (V @ S.T)[ip, ir]
+        SJ = np.matmul(S, J)                                            # (n, 21, 18)
+        if ip.size == SJ.shape[0] * 21:                                 # every row: no gather (1.8 against 2.9 ms)
+            Jp = np.matmul(SJ, U).reshape(-1, nz)
+        else:
+            Jp = np.einsum("kq,kqz->kz", SJ[ip, ir], U[ip])
         # end rows (b7_gait_touchdown: the same rows as _end_rows, in one core call)
         ge, Jg_u = self._touchdown(P[ie], dP[ie], ddP[ie])
         Jg = Jg_u @ U[ie]
@@ -286,7 +319,7 @@ class SplineProblem(_Problem):
         ge[10] -= self.speed * T
         ge[12:18] -= dP[0]
         self._last = (z.copy(), T, P, dP, ddP, U, V, J, S, Jg_u)
-        return cost, np.concatenate([gp.ravel(), ge]), grad, np.vstack([Jp, Jg])
+        return cost, np.concatenate([gp, ge]), grad, np.vstack([Jp, Jg])
 
     @property
     def _td_scale_inv(self):
@@ -304,7 +337,8 @@ class SplineProblem(_Problem):
         return rows * w, J * w[:, None]
 
     def hessian(self, z, lam, sigma, h=1e-7):
-        """The Hessian of the Lagrangian sigma cost + lam . g at z (dense, nz x nz).
+        """The Hessian of the Lagrangian sigma cost + lam . g at z (dense, nz x nz); lam in the layout of
+        :meth:`nlp` (the active point rows, then the touchdown rows).
 
         Exact in its structure: sum over points of U^T H_i U plus the second derivatives of u in T,
         H_i the Hessian of the point's Lagrangian in its (p, p', p''): the cost's Gauss-Newton term
@@ -317,8 +351,10 @@ class SplineProblem(_Problem):
         _, T, P, dP, ddP, U, V, J, S, Jg = self._last
         n, nz = P.shape[0], z.size
         ie = self.iend
-        lam_p = np.asarray(lam[:21 * n]).reshape(n, 21)
-        lam_e = np.asarray(lam[21 * n:])
+        k = self._ip.size
+        lam_p = np.zeros((n, 21))                                      # the screened rows' are 0
+        lam_p[self._ip, self._ir] = lam[:k]
+        lam_e = np.asarray(lam[k:])
         nu = lam_p @ S                                                 # (n, 44)
         G = V[:, _G:_G + 6]
         wG = sigma * 2 * (self.w_pts[:, None] * G * self.cw) / self.speed
@@ -361,13 +397,15 @@ class _IpoptAdapter:
         nzb = (np.abs(prob.B[0]) + np.abs(prob.B[1]) + np.abs(prob.B[2])) > 0      # (n, nc)
         dep = np.einsum("cjk,ij->ik", E3, nzb.astype(float)) > 0                   # (n, nz - 1)
         dep = np.column_stack([np.ones(n, bool), dep])                               # T: every point
-        cnt = dep.sum(axis=1)
-        pr = np.repeat(np.arange(n), 21 * cnt)
-        rows = 21 * pr + np.concatenate([np.repeat(np.arange(21), c) for c in cnt])
-        cols = np.concatenate([np.tile(np.nonzero(d)[0], 21) for d in dep])
+        # (the active point rows only: prob.set_active)
+        ip = prob._ip
+        k = ip.size
+        cnt = dep.sum(axis=1)[ip]
+        rows = np.repeat(np.arange(k), cnt)
+        cols = np.nonzero(dep[ip])[1]
         # the touchdown rows dense (their true pattern, the end point's and the start rates'
         # coefficients and T, made MUMPS slower: 14 -> 21 ms an iteration, CK 0.4 + RK 0.6 m/s)
-        self.rows = np.concatenate([rows, np.repeat(21 * n + np.arange(18), nz)])
+        self.rows = np.concatenate([rows, np.repeat(k + np.arange(18), nz)])
         self.cols = np.concatenate([cols, np.tile(np.arange(nz), 18)])
         # the Hessian dense (its lower triangle): its true pattern (T with everything, the points'
         # cliques of coefficients: 3030 of 4656 entries) made MUMPS slower too, 15 -> 26 ms
@@ -406,7 +444,8 @@ class _IpoptAdapter:
 
 def warm_multipliers(info, s_old, s_new):
     """IPOPT's multipliers of a solve on the constraint points s_old carried to s_new (a superset: the
-    refinement adds points; the new points' rows start at 0): the ``warm`` of :func:`solve_ipopt`."""
+    refinement adds points; the new points' rows start at 0): the ``warm`` of :func:`solve_ipopt`. Both in
+    the full layout (every row of every point, screened or not: the screening is solve_ipopt's own)."""
     lam = np.asarray(info["mult_g"])
     n_old = s_old.size
     g = np.zeros((s_new.size, 21))
@@ -425,12 +464,87 @@ WARM_PUSH = 1e-4
 IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
 
 
+# Constraint screening (off: SCREEN None; measured not to pay, below). With a threshold SCREEN, IPOPT
+# is given only the point rows whose scaled slack at its start point is below it; the others, far inside
+# their bounds (torques and joint speeds at low speed, the normal force, friction ...), are checked after
+# the solve. A screened row that holds at the solution has no multiplier there: the screened minimum is
+# then the full problem's. A screened row found violated is admitted at every point, with every
+# screened row nearer than ADMIT to its bound, and the solve repeated from its start (not from the
+# violating solution: warm re-solves from there wandered into dearer minima, CK 0.6 m/s 114.73 against
+# 109.15); after ADMIT_ROUNDS such repeats every row is given.
+# Which rows: SCREENED_ROWS, the force rows (normal force, friction, heel centre of pressure), the
+# joint speeds and the torques. Not the swing foot's clearance and the knee angles: the screened
+# problem lowers the swing foot and stretches the knee through them (measured, coarse minimum -> fine
+# mesh, CK 1.0 and 2.0 m/s: clearance at 13 and 4 points, the knee at 25), nor the toe's centre of
+# pressure (near its bound nearly everywhere).
+# Which starts: only a start that is a gait already (the touchdown equalities met to SCREEN_EQ: the
+# solution of a neighbouring problem, as the coarse minimum carried to the fine mesh, a
+# continuation's neighbour or a refinement's re-solve; measured 1e-13..1e-10) is screened, its slacks
+# predicting the solution's. A cold start (the Bezier guesses: equalities violated by 0.8-13) is not:
+# rows 4.7 from their bounds there were at them at the solution.
+# Measured (benchmarks/bench_screen.py, the default cold starts' pipeline at CK/RK 0.2, 0.4, 0.6, CK
+# 1.0, RK 1.5, CK 2.0, RK 2.3 m/s, 12 intervals, CPU): SCREEN 0.5 gives IPOPT ~250 of ~1030 point
+# rows, the fine solves' time an iteration 15.8 -> 9.2 ms, but IPOPT's path changes (the barrier
+# of the far rows shapes it): 531 -> 741 iterations (a refinement's warm re-solve 11 -> 59 at CK
+# 0.4: IPOPT's adaptive barrier restarts higher with fewer rows), the pipeline 15.2 -> 13.7 s, and
+# other local minima: CK 1.0 m/s 722.7 against 619.8, its continuation to 1.05 m/s 834.5 against
+# 725.4 (no row admitted: a path effect). Screening only the first solve of a start: 15.9 -> 15.1 s,
+# CK 1.0 m/s 723.0; SCREEN 0.7: 16.1 s, RK 0.4 m/s 41.40 against 39.97. Neither clearly faster nor
+# the same minima: off.
+SCREEN = None
+SCREENED_ROWS = np.r_[0:4, 9:21]
+SCREEN_EQ = 1e-3
+ADMIT = 0.25
+ADMIT_ROUNDS = 2
+
+
 def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0, hessian='exact', warm=None,
-                options=None):
-    """One IPOPT solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations).
-    warm: the multipliers of a previous solve near z0 (:func:`warm_multipliers`), IPOPT's warm start
-    with its iterates pushed 1e-4 inside their bounds (a refinement's re-solve: measured 13-28
-    iterations instead of 17-72; tighter pushes, or the monotone barrier, took more)."""
+                options=None, screen="default"):
+    """IPOPT's solve of the transcription from z0: (z, info dict; info['n_iter'] its iterations, over
+    the screening's repeats). warm: the multipliers of a previous solve near z0 (:func:`warm_multipliers`;
+    every point row's), IPOPT's warm start with its iterates pushed 1e-4 inside their bounds (a
+    refinement's re-solve: measured 13-28 iterations instead of 17-72; tighter pushes, or the monotone
+    barrier, took more). screen: the scaled slack at z0 above which a point row of ``SCREENED_ROWS`` is
+    left out of the NLP (``SCREEN`` by default, None: every row; only if z0 meets the touchdown
+    equalities to ``SCREEN_EQ``); the solution meets every row at every point either way.
+    info['mult_g'] is in the full layout (every point row, then the touchdown rows; a screened row's
+    multiplier 0); info['screened'] counts the rows left out of the last solve, info['admitted'] the
+    rows admitted back."""
+    if screen == "default":
+        screen = SCREEN
+    n = prob.s_pts.size
+    sf = np.broadcast_to(np.asarray(safety, dtype=float), (21,))
+    active = np.ones((n, 21), bool)
+    if screen is not None:
+        prob.set_active(np.zeros((n, 21), bool))        # the touchdown rows alone
+        if np.max(np.abs(prob.nlp(z0)[1][-8:])) <= SCREEN_EQ:       # else a cold start: see SCREEN_EQ
+            active[:, SCREENED_ROWS] = prob.point_slacks(z0, sf)[:, SCREENED_ROWS] < screen
+            if warm is not None:    # a row with a multiplier is at its bound: given whatever its slack
+                active |= np.asarray(warm[0][:21 * n]).reshape(n, 21) != 0
+    n_iter, n_eval, admitted = 0, 0, 0
+    for rnd in range(ADMIT_ROUNDS + 1):
+        prob.set_active(active)
+        z, info = _solve_ipopt_once(prob, z0, safety, tol, max_iter, print_level, hessian, warm, options)
+        n_iter, n_eval = n_iter + info["n_iter"], n_eval + info["n_eval"]
+        k = int(active.sum())
+        lam = np.zeros((n, 21))
+        lam[active] = info["mult_g"][:k]
+        if active.all() or int(info["status"]) not in (0, 1):
+            break
+        sl = prob.point_slacks(z, sf)
+        bad = ~active & (sl < 0)
+        if not bad.any():
+            break
+        add = ~active & (bad.any(axis=0)[None, :] | (sl < ADMIT))
+        admitted += int(add.sum())
+        active = active | add if rnd < ADMIT_ROUNDS - 1 else np.ones((n, 21), bool)
+    info = dict(info, n_iter=n_iter, n_eval=n_eval, screened=int((~active).sum()), admitted=admitted,
+                mult_g=np.concatenate([lam.ravel(), info["mult_g"][k:]]))
+    return z, info
+
+
+def _solve_ipopt_once(prob, z0, safety, tol, max_iter, print_level, hessian, warm, options):
+    """One IPOPT solve of the NLP with the problem's active rows (warm: in the full layout)."""
     import cyipopt
     ad = _IpoptAdapter(prob, cost_scale=(0.1 * prob.Mg) ** 2 / prob.speed)
     cl, cu = prob.nlp_bounds(safety)
@@ -451,6 +565,8 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
                   "warm_start_slack_bound_frac", "warm_start_mult_bound_push"):
             nlp.add_option(k, WARM_PUSH)
         nlp.add_option("warm_start_init_point", "yes")
-        z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=warm[0], zl=warm[1], zu=warm[2])
+        n = prob.s_pts.size
+        lam = np.concatenate([np.asarray(warm[0][:21 * n]).reshape(n, 21)[prob.active], warm[0][21 * n:]])
+        z, info = nlp.solve(np.clip(z0, lb, ub), lagrange=lam, zl=warm[1], zu=warm[2])
     info = dict(info, n_eval=ad.n_eval, n_iter=ad.n_hess)
     return z, info
