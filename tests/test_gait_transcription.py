@@ -230,17 +230,18 @@ def test_nlp_gradient_jacobian_and_hessian_against_differences(screened):
 
 
 def test_a_screened_solve_is_the_full_solve(monkeypatch):
-    """Constraint screening (transcription.SCREEN, off by default): a continuation solved with the far
-    point rows left out of IPOPT's problem reaches the minimum of the solve with every row (1e-6), feasible
-    on the fine grid, and IPOPT was given fewer rows."""
+    """Constraint screening (transcription.SCREEN): a continuation solved with the far point rows left
+    out of IPOPT's problem reaches the minimum of the solve given every row (1e-6), feasible on the fine
+    grid, and IPOPT was given fewer rows in every solve."""
     opts = dict(intervals=6, nodes=3)
     g1 = G.optimize("RK", 0.4, **opts)
+    monkeypatch.setattr(TR, "SCREEN", None)
     full = G.optimize("RK", 0.45, guess=g1, **opts)
     monkeypatch.setattr(TR, "SCREEN", 0.5)
     scr = G.optimize("RK", 0.45, guess=g1, **opts)
     rounds = [r for h in scr.history for r in h.get("rounds", [])]
     assert rounds and all(r[3] > 100 for r in rounds)          # rows screened out of every solve
-    assert [r[3] for h in full.history for r in h.get("rounds", [])] == [0] * len(full.history[0]["rounds"])
+    assert all(r[3] == 0 for h in full.history for r in h.get("rounds", []))
     assert scr.feasible and all(v >= 0 for v in scr.margins.values())
     assert abs(scr.cost - full.cost) < 1e-6 * full.cost
 

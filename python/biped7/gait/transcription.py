@@ -464,36 +464,44 @@ WARM_PUSH = 1e-4
 IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
 
 
-# Constraint screening (off: SCREEN None; measured not to pay, below). With a threshold SCREEN, IPOPT
-# is given only the point rows whose scaled slack at its start point is below it; the others, far inside
-# their bounds (torques and joint speeds at low speed, the normal force, friction ...), are checked after
-# the solve. A screened row that holds at the solution has no multiplier there: the screened minimum is
-# then the full problem's. A screened row found violated is admitted at every point, with every
-# screened row nearer than ADMIT to its bound, and the solve repeated from its start (not from the
-# violating solution: warm re-solves from there wandered into dearer minima, CK 0.6 m/s 114.73 against
-# 109.15); after ADMIT_ROUNDS such repeats every row is given.
+# Constraint screening: IPOPT is given only the point rows whose scaled slack at its start point is below
+# SCREEN; the others, far inside their bounds (torques and joint speeds at low speed, the normal force,
+# friction ...), are checked after the solve. A screened row that holds at the solution has no multiplier
+# there: the screened minimum is then the full problem's. A screened row found violated is admitted at
+# every point, with every screened row nearer than ADMIT to its bound, and the solve repeated from its
+# start (not from the violating solution: warm re-solves from there wandered into dearer minima, CK 0.6
+# m/s 114.73 against 109.15); after ADMIT_ROUNDS such repeats every row is given.
+# Why: IPOPT's work (MUMPS on the KKT system), cyipopt's copy of the Jacobian and our Jacobian all grow
+# with the rows given (12 intervals: 1029 point rows, ~37,500 Jacobian nonzeros; screened ~250 rows).
 # Which rows: SCREENED_ROWS, the force rows (normal force, friction, heel centre of pressure), the
 # joint speeds and the torques. Not the swing foot's clearance and the knee angles: the screened
 # problem lowers the swing foot and stretches the knee through them (measured, coarse minimum -> fine
 # mesh, CK 1.0 and 2.0 m/s: clearance at 13 and 4 points, the knee at 25), nor the toe's centre of
 # pressure (near its bound nearly everywhere).
 # Which starts: only a start that is a gait already (the touchdown equalities met to SCREEN_EQ: the
-# solution of a neighbouring problem, as the coarse minimum carried to the fine mesh, a
-# continuation's neighbour or a refinement's re-solve; measured 1e-13..1e-10) is screened, its slacks
-# predicting the solution's. A cold start (the Bezier guesses: equalities violated by 0.8-13) is not:
-# rows 4.7 from their bounds there were at them at the solution.
-# Measured (benchmarks/bench_screen.py, the default cold starts' pipeline at CK/RK 0.2, 0.4, 0.6, CK
-# 1.0, RK 1.5, CK 2.0, RK 2.3 m/s, 12 intervals, CPU): SCREEN 0.5 gives IPOPT ~250 of ~1030 point
-# rows, the fine solves' time an iteration 15.8 -> 9.2 ms, but IPOPT's path changes (the barrier
-# of the far rows shapes it): 531 -> 741 iterations (a refinement's warm re-solve 11 -> 59 at CK
-# 0.4: IPOPT's adaptive barrier restarts higher with fewer rows), the pipeline 15.2 -> 13.7 s, and
-# other local minima: CK 1.0 m/s 722.7 against 619.8, its continuation to 1.05 m/s 834.5 against
-# 725.4 (no row admitted: a path effect). Screening only the first solve of a start: 15.9 -> 15.1 s,
-# CK 1.0 m/s 723.0; SCREEN 0.7: 16.1 s, RK 0.4 m/s 41.40 against 39.97. Neither clearly faster nor
-# the same minima: off.
-SCREEN = None
+# solution of a neighbouring problem, as the coarse minimum carried to the fine mesh, a continuation's
+# neighbour or a refinement's re-solve; measured 1e-13..1e-10) is screened, its slacks predicting the
+# solution's. A cold start (the Bezier guesses: equalities violated by 0.8-13) is not: rows 4.7 from
+# their bounds there were at them at the solution.
+# The barrier: such a start's solve keeps IPOPT's adaptive barrier below SCREEN_BARRIER's mu_max (1e-5
+# instead of 1e5). Uncapped, the far rows' barrier terms shape IPOPT's path, and leaving them out sent
+# it elsewhere (measured: 531 -> 741 iterations over the cases below, a refinement's warm re-solve at
+# CK 0.4 m/s 11 -> 59, the adaptive barrier restarting at 4e-5 instead of 8e-7 with fewer rows; CK 1.0
+# m/s 722.7 against 619.8). Capped, the screened solve reaches the full one's minima (to 1e-6 in the
+# cases below) in about its iterations (522 against 454 with the cap alone); the cap alone changes
+# the full solve little (the pipeline below 15.8 -> 14.7 s).
+# Measured (benchmarks/bench_screen.py, CPU, the default pipeline G.optimize(knee, v, workers=1) at
+# CK/RK 0.2, 0.4, 0.6, CK 1.0, RK 1.5, CK 2.0, RK 2.3 m/s, and the continuation of each to v + 0.05 from
+# the unscreened gait): the fine solves 16.3 -> 10.1 ms an iteration, 531 -> 522 iterations, 8.7 ->
+# 5.3 s; the pipeline (with its unscreened coarse starts) 15.8 -> 12.4 s; the continuations 8.2 -> 4.0 s.
+# The same minima (1e-6) but for two cheaper ones, feasible: CK 1.0 m/s 619.74 against 619.84, CK
+# 0.2 -> 0.25 m/s 9.149 against 17.947. Thresholds: SCREEN 0.7 (fewer rows screened) was no better;
+# mu_max 1e-6 slower at RK 2.3 m/s (162 against 121 iterations); the monotone barrier from mu 1e-5
+# a dearer minimum at RK 0.2 m/s (+1.1 %).
+SCREEN = 0.5
 SCREENED_ROWS = np.r_[0:4, 9:21]
 SCREEN_EQ = 1e-3
+SCREEN_BARRIER = {"mu_max": 1e-5}
 ADMIT = 0.25
 ADMIT_ROUNDS = 2
 
@@ -518,11 +526,12 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
     if screen is not None:
         prob.set_active(np.zeros((n, 21), bool))        # the touchdown rows alone
         if np.max(np.abs(prob.nlp(z0)[1][-8:])) <= SCREEN_EQ:       # else a cold start: see SCREEN_EQ
+            options = dict(SCREEN_BARRIER, **(options or {}))
             active[:, SCREENED_ROWS] = prob.point_slacks(z0, sf)[:, SCREENED_ROWS] < screen
             if warm is not None:    # a row with a multiplier is at its bound: given whatever its slack
                 active |= np.asarray(warm[0][:21 * n]).reshape(n, 21) != 0
-    n_iter, n_eval, admitted = 0, 0, 0
-    for rnd in range(ADMIT_ROUNDS + 1):
+    n_iter, n_eval, admitted, rnd = 0, 0, 0, 0
+    while True:
         prob.set_active(active)
         z, info = _solve_ipopt_once(prob, z0, safety, tol, max_iter, print_level, hessian, warm, options)
         n_iter, n_eval = n_iter + info["n_iter"], n_eval + info["n_eval"]
@@ -535,9 +544,11 @@ def solve_ipopt(prob, z0, *, safety=1e-3, tol=1e-8, max_iter=500, print_level=0,
         bad = ~active & (sl < 0)
         if not bad.any():
             break
-        add = ~active & (bad.any(axis=0)[None, :] | (sl < ADMIT))
+        rnd += 1
+        add = ~active & (bad.any(axis=0)[None, :] | (sl < ADMIT)) if rnd < ADMIT_ROUNDS else ~active
         admitted += int(add.sum())
-        active = active | add if rnd < ADMIT_ROUNDS - 1 else np.ones((n, 21), bool)
+        active = active | add
+    prob.set_active(None)       # the problem's NLP is the full one again for its other users
     info = dict(info, n_iter=n_iter, n_eval=n_eval, screened=int((~active).sum()), admitted=admitted,
                 mult_g=np.concatenate([lam.ravel(), info["mult_g"][k:]]))
     return z, info
