@@ -470,7 +470,8 @@ IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
 # there: the screened minimum is then the full problem's. A screened row found violated is admitted at
 # every point, with every screened row nearer than ADMIT to its bound, and the solve repeated from its
 # start (not from the violating solution: warm re-solves from there wandered into dearer minima, CK 0.6
-# m/s 114.73 against 109.15); after ADMIT_ROUNDS such repeats every row is given.
+# m/s 114.73 against 109.15); the ADMIT_ROUNDS-th admission gives every row (measured: at most one
+# admission, of 13-22 rows, in the cases below).
 # Why: IPOPT's work (MUMPS on the KKT system), cyipopt's copy of the Jacobian and our Jacobian all grow
 # with the rows given (12 intervals: 1029 point rows, ~37,500 Jacobian nonzeros; screened ~250 rows).
 # Which rows: SCREENED_ROWS, the force rows (normal force, friction, heel centre of pressure), the
