@@ -473,7 +473,8 @@ IPOPT_OPTIONS = {"mumps_scaling": 0, "mumps_permuting_scaling": 0}
 # m/s 114.73 against 109.15); the ADMIT_ROUNDS-th admission gives every row (measured: at most one
 # admission, of 13-22 rows, in the cases below).
 # Why: IPOPT's work (MUMPS on the KKT system), cyipopt's copy of the Jacobian and our Jacobian all grow
-# with the rows given (12 intervals: 1029 point rows, ~37,500 Jacobian nonzeros; screened ~250 rows).
+# with the rows given (12 intervals: 1029 point rows, ~37,500 Jacobian nonzeros; given 245-545 of the
+# 1029 when screened: 0.2-0.6 m/s 245-260, 1.0-2.3 m/s 365-545).
 # Which rows: SCREENED_ROWS, the force rows (normal force, friction, heel centre of pressure), the
 # joint speeds and the torques. Not the swing foot's clearance and the knee angles: the screened
 # problem lowers the swing foot and stretches the knee through them (measured, coarse minimum -> fine
