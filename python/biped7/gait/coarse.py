@@ -20,6 +20,9 @@ from .. import core as _core
 COARSE = 4           # intervals of the coarse mesh
 SLOW_PERIOD = 1.5    # s: a gait whose default start's period d0 / v is longer gets 6 intervals
 COARSE_TOL = 1e-6    # IPOPT's tolerance there (a start for the fine solve, not a result)
+COARSE_MAXITER = 120  # and its iterations: the converged coarse solves measured took 13-60 (cold starts
+                      # at 0.2-2.5 m/s, continuations), a start that fails ran to 300 (a third of a
+                      # library's exploration time)
 
 
 def coarse_intervals(speed):
@@ -40,7 +43,9 @@ class Coarse:
     at ``intervals``), ``start`` (what it was solved from), IPOPT's iterations and evaluations, the
     CPU time (s). ``points``: phases the fine solve from it imposes its constraints at besides its own
     nodes and knots (a library puts the neighbouring speed's refinement points there: its dips between
-    the points are where this speed's will be, so the fine solve needs fewer re-solves)."""
+    the points are where this speed's will be, so the fine solve needs fewer re-solves). ``parent``:
+    the :class:`Coarse` of the neighbouring speed it was continued from (None: from a Bezier start or a
+    fine gait)."""
     knee: str
     speed: float
     cost: float
@@ -53,6 +58,7 @@ class Coarse:
     cpu: float = 0.0
     history: list = field(default_factory=list)   # (a Gait's has the fine solves: none here)
     points: list = field(default_factory=list)    # extra constraint phases for the fine solve from it
+    parent: object = None                         # the Coarse it was continued from (None: a cold start)
 
     @property
     def period(self):
@@ -116,9 +122,9 @@ class CoarseProblem:
         z[0] = float(g.step_length) / self.speed
         return z
 
-    def solve(self, z0, start, safety=1e-3, maxiter=300):
-        """One IPOPT solve from z0: a :class:`Coarse`, or None where IPOPT did not converge (or the
-        core refused the start)."""
+    def solve(self, z0, start, safety=1e-3, maxiter=COARSE_MAXITER):
+        """One IPOPT solve from z0 (at most ``maxiter`` iterations): a :class:`Coarse`, or None where IPOPT
+        did not converge (or the core refused the start)."""
         from .transcription import solve_ipopt
         cs = _time.process_time()
         p = self.prob

@@ -8,7 +8,7 @@ import time as _time
 import numpy as np
 
 from .. import core as _core
-from .coarse import coarse_intervals
+from .coarse import COARSE_MAXITER, coarse_intervals
 from .common import DEFAULT_LIMITS, GaitInfeasible, one_blas_thread
 from .dynamics import consistent_impact
 from .problem import _Evaluator, _Problem, _bounds
@@ -511,7 +511,7 @@ def _coarse_first(prob, starts, safety, tol, maxiter, refine, s_fine, workers, b
             z0 = cp.bezier_start(d)
         except (_core.CoreError, ValueError) as e:
             return {"start": d, "stage": "coarse", "error": str(e)}, None, None
-        c = cp.solve(z0, d, safety=safety, maxiter=maxiter)
+        c = cp.solve(z0, d, safety=safety, maxiter=min(maxiter, COARSE_MAXITER))
         entry = {"start": d, "stage": "coarse", "intervals": cp.prob.intervals, "converged": c is not None,
                  "cost": None if c is None else c.cost, "n_iter": 0 if c is None else c.n_iter,
                  "n_eval": 0 if c is None else c.n_eval,
