@@ -43,9 +43,7 @@ class Coarse:
     at ``intervals``), ``start`` (what it was solved from), IPOPT's iterations and evaluations, the
     CPU time (s). ``points``: phases the fine solve from it imposes its constraints at besides its own
     nodes and knots (a library puts the neighbouring speed's refinement points there: its dips between
-    the points are where this speed's will be, so the fine solve needs fewer re-solves). ``parent``:
-    the :class:`Coarse` of the neighbouring speed it was continued from (None: from a Bezier start or a
-    fine gait)."""
+    the points are where this speed's will be, so the fine solve needs fewer re-solves)."""
     knee: str
     speed: float
     cost: float
@@ -58,7 +56,6 @@ class Coarse:
     cpu: float = 0.0
     history: list = field(default_factory=list)   # (a Gait's has the fine solves: none here)
     points: list = field(default_factory=list)    # extra constraint phases for the fine solve from it
-    parent: object = None                         # the Coarse it was continued from (None: a cold start)
 
     @property
     def period(self):

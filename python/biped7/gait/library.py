@@ -200,8 +200,6 @@ class _solver:
         if guess is not None:
             c = cp.solve(cp.start_of(guess), "guess", safety)
             if c is not None:
-                from .coarse import Coarse
-                c.parent = guess if isinstance(guess, Coarse) else None
                 return c
         d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))         # optimize's default starts
         found = [cp.solve(cp.bezier_start(d), d, safety) for d in (d0, 0.8 * d0, 1.25 * d0)]
@@ -240,71 +238,38 @@ def _explore(todo, open_ended, anchors, passes, seeds, solve):
 
 
 def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
-    """The fine gait of each speed of an exploration on the coarse mesh (step 5 of :func:`library`).
-
-    A speed whose coarse minimum was continued from a neighbour's (still that neighbour's minimum) is
-    continued on the fine mesh from that neighbour's fine gait, so the fine gaits follow the branches
-    the exploration chose (measured ~0.3 s a speed, against ~1 s from the coarse design); the others
-    (cold starts, seeds, a continuation that fails) are solved from their coarse minimum, with the
-    constraint points where a neighbour's fine gait has an active constraint. A speed without a coarse
-    minimum is solved from the fine gait of the next slower speed alone (its GaitInfeasible then names
-    the fine problem's limit). Then each speed dearer than the mean of its neighbours (a bump: the cost
-    is convex in the speed where it rises) is solved from both neighbours' fine gaits, and below
-    COLD_BUMP_MAX cold, the cheapest kept: the coarse minima's order is not always the fine ones'
-    (CK 0.15 m/s: the cheapest coarse minimum of the exploration led to 30.67, the neighbours' fine
-    gaits to 28.67, a cold start to 19.72). Open-ended, the speeds go on upwards from the fastest fine
-    gait while the fine mesh finds one."""
+    """The fine gait of each speed of an exploration on the coarse mesh: :func:`optimize` from its
+    coarse minimum (its default starts if that fails), in increasing speed, each with the slower speed's
+    refinement points; a speed without a coarse minimum is solved from the fine gait of the next slower
+    speed, so that its GaitInfeasible names the fine problem's limit. Then each speed dearer than both
+    neighbours (by ``BUMP``) is solved from their fine gaits too, the cheaper kept: the coarse minima's
+    order is not always the fine ones' (CK 0.15 m/s: the cheapest coarse minimum of the exploration led
+    to 30.67, the neighbours' fine gaits to 28.67, a cold start to 19.72)."""
+    # (measured too: continuing each speed on the fine mesh from the fine gait of the neighbour its coarse
+    # minimum was continued from, where there is one: the same gaits and the same time, CK 0.1-2.5 m/s
+    # 65-69 s CPU either way; the simpler rule kept)
     from dataclasses import replace
-    vs = list(coarse)
-    out, busy = {}, set()
-
-    def tick():
+    out, prev = {}, None
+    for v, c in coarse.items():
+        alone = isinstance(c, Exception) and prev is not None   # no coarse minimum: the slower fine gait only
+        if alone:
+            c = prev
+        elif prev is not None:                    # the slower speed's refinement points
+            h = [e for e in prev.history if "points" in e]
+            c = replace(c, points=h[-1]["points"] if h else [])
+        out[v] = g = _fine_one(knee, v, c, params, limits, options, not alone)
         if bar is not None:
             bar.update(1)
-
-    def near_points(v):
-        """The active points of the nearest fine gait already solved (slower first)."""
-        i = vs.index(v)
-        for j in (i - 1, i + 1, i - 2, i + 2):
-            g = out.get(vs[j]) if 0 <= j < len(vs) else None
-            if isinstance(g, Gait):
-                h = [e for e in g.history if "points" in e]
-                return h[-1]["points"] if h else []
-        return []
-
-    def fine(v):
-        if v in out:
-            return out[v]
-        busy.add(v)
-        c = coarse[v]
-        if isinstance(c, Exception):
-            slower = [fine(u) for u in vs if u < v][-1:]
-            g = c if not slower or not isinstance(slower[0], Gait) else \
-                _fine_one(knee, v, slower[0], params, limits, options, False)
-        else:
-            g = None
-            par = getattr(c, "parent", None)
-            u = getattr(par, "speed", None)
-            if u is not None and round(u, 10) in coarse and coarse[round(u, 10)] is par and round(u, 10) not in busy:
-                pg = fine(round(u, 10))
-                if isinstance(pg, Gait):
-                    g = _fine_one(knee, v, pg, params, limits, options, False)
-                    tick()
-            if not isinstance(g, Gait):
-                g = _cheaper(g, _fine_one(knee, v, replace(c, points=near_points(v)), params, limits, options))
-        tick()
-        out[v] = g
-        return g
-
-    for v in vs:
-        fine(v)
-    out = {v: out[v] for v in vs}
-    prev = out[vs[-1]] if vs else None
-    while open_ended and isinstance(prev, Gait):
-        # the fine mesh walks where the coarse one stopped: on upwards from the fine gaits
+        if isinstance(g, Gait):
+            prev = g
+    while open_ended and out and isinstance(prev, Gait) and prev is out[max(out)]:
+        # the fine mesh walks where the coarse one stopped (CK 2.55 m/s): on upwards from the fine gaits
         v = round(max(out) + STEP, 10)
-        out[v] = prev = _fine_one(knee, v, prev, params, limits, options, False)
-        tick()
+        out[v] = g = _fine_one(knee, v, prev, params, limits, options, False)
+        if bar is not None:
+            bar.update(1)
+        if isinstance(g, Gait):
+            prev = g
     vs = list(out)
 
     def bump(i):
@@ -321,7 +286,8 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
             if not bump(i) or (guess is None and vs[i] > COLD_BUMP_MAX):
                 break
             out[vs[i]] = _cheaper(out[vs[i]], _fine_one(knee, vs[i], guess, params, limits, options))
-            tick()
+            if bar is not None:
+                bar.update(1)
     return out
 
 
