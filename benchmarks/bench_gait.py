@@ -18,8 +18,8 @@ import argparse
 import os
 import time
 
-for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")     # one BLAS thread (see examples/gait_ck_vs_rk.py)
+# (no BLAS thread settings: optimize and the libraries run their BLAS on one thread themselves,
+# biped7.gait.common.one_blas_thread, so this measures what a user gets)
 
 from biped7 import gait as G
 

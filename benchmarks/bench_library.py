@@ -1,8 +1,9 @@
-"""Gait library speed and quality (issue 16 item 4): biped7.gait.libraries (both knees, two processes,
-each knee seeded with the other's gaits) against the previous library (each knee alone, one process,
-every gain of 1e-6 carried on to the neighbours, echoes re-solved: ``CHANGE = REL``, ``SKIP_ECHOES =
-False``), measured in the same run on the
-same speeds; the cost of every speed side by side, the fastest speed of each knee.
+"""Gait library speed and quality (issue 16 item 4): biped7.gait.libraries (both knees, two processes:
+each knee explored on the coarse mesh of biped7.gait.coarse, seeded with the other knee's coarse
+minima, then each speed solved once on the fine mesh) against the same libraries explored on the fine
+mesh itself (the library before 2026-12-18 18:00: every continuation, sweep and seed an optimize on
+12 intervals; ``--no-before`` skips it), measured in the same run on the same speeds; the cost of
+every speed side by side, the fastest speed of each knee.
 
 Wall time and CPU time (this process plus its worker processes) are printed with the load average: on
 a shared machine the wall time includes waiting for a core; CPU time is what the work costs.
@@ -18,8 +19,8 @@ import os
 import resource
 import time
 
-for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")     # one BLAS thread per process (see examples/gait_ck_vs_rk.py)
+# (no BLAS thread settings: optimize and the libraries run their BLAS on one thread themselves,
+# biped7.gait.common.one_blas_thread, so this measures what a user gets)
 
 import numpy as np
 
@@ -37,16 +38,16 @@ def timed(fn, *a, **kw):
     return out, time.perf_counter() - t, _cpu() - c
 
 
-def _before(knees, speeds, opts):
-    """The previous library: each knee alone, one after the other, every gain carried on, echoes too."""
+def _before(knees, speeds, workers, opts):
+    """The libraries explored on the fine mesh (no coarse level), otherwise as today."""
     import sys
     mod = sys.modules["biped7.gait.library"]
-    keep = mod.CHANGE, mod.SKIP_ECHOES
-    mod.CHANGE, mod.SKIP_ECHOES = mod.REL, False
+    keep = mod._coarse_level
+    mod._coarse_level = lambda options: False
     try:
-        return {k: G.library(k, speeds, progress=False, **opts) for k in knees}
+        return G.libraries(knees, speeds, workers=workers, progress=False, **opts)
     finally:
-        mod.CHANGE, mod.SKIP_ECHOES = keep
+        mod._coarse_level = keep
 
 
 def _cost(g):
@@ -72,8 +73,8 @@ def main():
     old = None
     if not a.no_before:
         s_old = speeds if speeds is not None else sorted({v for lib in new.values() for v in lib})
-        old, wall_o, cpu_o = timed(_before, knees, s_old, opts)
-        print(f"before (each knee alone, one process): wall {wall_o:.1f} s, CPU {cpu_o:.1f} s, load now "
+        old, wall_o, cpu_o = timed(_before, knees, s_old, a.workers, opts)
+        print(f"before (explored on the fine mesh): wall {wall_o:.1f} s, CPU {cpu_o:.1f} s, load now "
               f"{os.getloadavg()[0]:.1f}; after / before: wall x{wall / wall_o:.2f}, CPU x{cpu / cpu_o:.2f}",
               flush=True)
     for k in knees:

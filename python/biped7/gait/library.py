@@ -262,14 +262,8 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
             bar.update(1)
         if isinstance(g, Gait):
             prev = g
-    while open_ended and out and isinstance(prev, Gait) and prev is out[max(out)]:
-        # the fine mesh walks where the coarse one stopped (CK 2.55 m/s): on upwards from the fine gaits
-        v = round(max(out) + STEP, 10)
-        out[v] = g = _fine_one(knee, v, prev, params, limits, options, False)
-        if bar is not None:
-            bar.update(1)
-        if isinstance(g, Gait):
-            prev = g
+    if open_ended:
+        _extend(knee, out, params, limits, options, bar)
     vs = list(out)
 
     def bump(i):
@@ -288,6 +282,18 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
             out[vs[i]] = _cheaper(out[vs[i]], _fine_one(knee, vs[i], guess, params, limits, options))
             if bar is not None:
                 bar.update(1)
+    return out
+
+
+def _extend(knee, out, params, limits, options, bar=None):
+    """An open-ended library whose fastest speed has a fine gait (the fine mesh walks where the coarse
+    one stopped, or a seed found one there: CK 2.55 m/s) goes on upwards, each speed from the gait of the
+    one before alone, until the first without a gait."""
+    while out and isinstance(out[max(out)], Gait):
+        v = round(max(out) + STEP, 10)
+        out[v] = _fine_one(knee, v, out[max(out)], params, limits, options, False)
+        if bar is not None:
+            bar.update(1)
     return out
 
 
@@ -369,19 +375,27 @@ def _explore_lib(knee, todo, open_ended, params, limits, anchors, passes, option
 
 
 @one_blas_thread
-def _reseed(knee, lib, seeds, params, limits, passes, options):
-    """An explored library improved by seeds (another knee's results on the same mesh): each seeded speed
-    solved from its seed, kept where cheaper, and a change carried on by the sweeps and bump starts of
-    :func:`library`."""
+def _reseed(knee, lib, seeds, params, limits, passes, options, fine=False, open_ended=False):
+    """A library improved by seeds (another knee's results on the same mesh): each seeded speed solved
+    from its seed, kept where cheaper, and a change carried on by the sweeps and bump starts of
+    :func:`library`; ``fine``: the seeds and the library are fine gaits (solved on the asked mesh, a
+    seed alone, no default starts if it fails; ``open_ended``: then :func:`_extend`), else as the
+    library's exploration solves."""
     out = dict(lib)
     vs = list(out)
-    solve = _solver(knee, params, limits, options, None)
+    if fine:
+        def solve(v, guess):
+            return _fine_one(knee, v, guess, params, limits, options, guess is None)
+    else:
+        solve = _solver(knee, params, limits, options, None)
     moved, origin = set(), {}
     for v in vs:
         if v in seeds:
             _keep(out, v, solve(v, seeds[v]), moved, origin)
     if moved:
         _finish(out, vs, moved, [], passes, solve, False, origin)
+    if fine and open_ended:
+        _extend(knee, out, params, limits, options)
     return out
 
 
@@ -434,10 +448,13 @@ def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anch
     todo, open_ended = _speed_list(speeds), speeds is None
     coarse = _coarse_level(options)
     stages = [(_explore_lib, lambda k, libs: (k, todo, open_ended, params, limits, anchors, passes, options))]
-    if cross and len(knees) > 1:
-        stages.append((_reseed, lambda k, libs: (k, libs[k], others(libs, k), params, limits, passes, options)))
     if coarse:
         stages.append((_polish, lambda k, libs: (k, libs[k], params, limits, options, None, open_ended)))
+    if cross and len(knees) > 1:
+        # the other knee's fine gaits (on the coarse mesh the seeds found no more: the fine minima they
+        # lead to are what differs, measured RK 0.6 m/s 154.17 from CK's fine gait against 161.35)
+        stages.append((_reseed, lambda k, libs: (k, libs[k], others(libs, k), params, limits, passes, options,
+                                                 coarse, open_ended)))
     bar = None
     if progress:
         from tqdm import tqdm
