@@ -1,9 +1,10 @@
 """Minimum-torque walking, CK against RK knees, at the paper's low speeds (issues 9 and 16).
 
 For each knee and speed 0.2 .. 0.6 m/s: the periodic single-support gait of least
-C = (1/d) int Gamma^T Gamma dt (biped7.gait.library: the direct transcription with IPOPT, the
-problem's minimum, each speed continued from the slower one), and its own optimisation with the knee torques referred to the joint
-(cost='joint': c Gamma2, c Gamma5, c = r1/(r1 + r2) for RK). Printed and written to OUT/gait_table.md:
+C = (1/d) int Gamma^T Gamma dt (biped7.gait.libraries over 0.1-0.6 m/s: the direct transcription with
+IPOPT, the problem's minimum, each speed continued from its neighbours and seeded with the other knee's
+gait), and its own optimisation with the knee torques referred to the joint (cost='joint': c Gamma2,
+c Gamma5, c = r1/(r1 + r2) for RK). Printed and written to OUT/gait_table.md:
 both costs, the mechanical cost of transport, peak torques, step length and period; RK against CK
 (OUT/gait_ratios.md); plots in OUT: cost against speed (also docs/gait_cost_vs_speed.png on a full
 run), one step (angles, torques, ground reaction) for both knees, a stick-figure strip; on a full run
@@ -14,14 +15,8 @@ Run: .venv/bin/python examples/gait_ck_vs_rk.py [--quick] [--out DIR]
 (--quick: one speed per knee on a coarse mesh, a few seconds.)
 """
 import argparse
-import os
 import time
 from pathlib import Path
-
-# one BLAS thread: the optimiser's small matrices gain nothing from more, and on a shared machine
-# spinning BLAS threads cost several times the work (set before numpy loads)
-for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_v, "1")
 
 import matplotlib
 matplotlib.use("Agg")
@@ -180,33 +175,33 @@ def main(argv=None):
     speeds = (0.4,) if a.quick else SPEEDS
     mesh = dict(intervals=6, nodes=3) if a.quick else {}
     gaits, joint = {}, {}
-    # each knee's speeds by continuation (biped7.gait.library: every speed starts from the slower
-    # neighbour's optimum, the default starts only if that fails): the cold starts of one speed can
-    # end in different local minima, the continuation follows one family of gaits
-    for knee in KNEES:
-        for v, g in G.library(knee, speeds, **mesh).items():
+    # both knees' libraries (biped7.gait.libraries: 0.1-0.6 m/s in steps of 0.05, each knee explored on
+    # the coarse mesh, each speed solved on the fine mesh, then seeded with the other knee's gaits: the
+    # problem has local minima, the cold starts of one speed can end in different ones, a library leaves
+    # no speed dearer than what its neighbours and the other knee's gait lead to); the table's speeds
+    lib_speeds = speeds if a.quick else tuple(np.round(np.arange(0.1, max(speeds) + 1e-9, 0.05), 10))
+    for knee, lib in G.libraries(KNEES, lib_speeds, **mesh).items():
+        for v, g in lib.items():
+            if v not in speeds:
+                continue
             if isinstance(g, G.GaitInfeasible):
                 print(f"{knee} {v} m/s: {g}")
             else:
                 gaits[knee, v] = g
-    # RK's problem has local minima the continuation can end in: RK also starts from the CK design of
-    # the same speed (the knees differ in the transmission, the motions are alike); the cheaper one counts
-    bar = tqdm([v for v in speeds if ("CK", v) in gaits], desc="RK from CK, cost='joint'")
+    # the knee torques referred to the joint (cost='joint'), its own optimisation: RK from the CK design
+    # of the same speed and from RK's motor-torque gait, the cheaper kept (CK: c = 1, the same problem)
+    bar = tqdm([v for v in speeds if ("CK", v) in gaits], desc="RK, cost='joint'")
     for v in bar:
         ck = gaits["CK", v]
         joint["CK", v] = ck
-        for cost, table_ in (("motor", gaits), ("joint", joint)):
-            bar.set_postfix_str(f"RK {v} m/s {cost}")
-            tries = [table_.get(("RK", v))] if cost == "motor" else []
-            guesses = ([] if a.quick else [ck]) + ([gaits["RK", v]] if cost == "joint" and ("RK", v) in gaits else [])
-            for guess in guesses:
-                try:
-                    tries.append(G.optimize("RK", v, cost=cost, guess=guess, **mesh))
-                except G.GaitInfeasible as e:
-                    print(f"RK {v} m/s, cost={cost!r} from {guess.knee}: {e}")
-            tries = [t for t in tries if t is not None]
-            if tries:
-                table_["RK", v] = min(tries, key=lambda t: t.cost)
+        tries = []
+        for guess in [ck] + ([gaits["RK", v]] if ("RK", v) in gaits else []):
+            try:
+                tries.append(G.optimize("RK", v, cost="joint", guess=guess, **mesh))
+            except G.GaitInfeasible as e:
+                print(f"RK {v} m/s, cost='joint' from {guess.knee}: {e}")
+        if tries:
+            joint["RK", v] = min(tries, key=lambda t: t.cost)
     for g in gaits.values():
         print(g.summary(), f"[{g.solve_time:.1f} s]")
     tab = table(gaits, joint)
