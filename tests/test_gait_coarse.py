@@ -95,3 +95,4 @@ def test_libraries_on_the_coarse_mesh_in_two_processes_equal_one_process():
         for v in (0.3, 0.35):
             assert two[k][v].cost == pytest.approx(one[k][v].cost, rel=1e-9)
             assert two[k][v].knee == k and two[k][v].feasible
+

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .coarse import COARSE
 from .common import GaitInfeasible, one_blas_thread
 from .result import Gait
 from .solve import optimize
@@ -17,9 +18,7 @@ CHANGE = 1e-3        # ... and is carried on to its neighbours only if cheaper b
 SKIP_ECHOES = True   # never re-solve a speed from a neighbour continued from its own present gait (False: the
                      # library before 2026-12-18 16:00, with CHANGE = REL; benchmarks/bench_library.py's peer)
 BUMP = 1e-3          # a speed dearer than both neighbours by more than this (relative) is cold-started
-CROSS_PROBE = True   # libraries(): a fine cross seed only where its coarse minimum differs (see _reseed)
 COLD_BUMP_MAX = 1.0  # m/s: the fastest speed a fine-mesh bump is also cold-started at
-SAME_MINIMUM = 5e-3  # two coarse minima this close (relative) in cost are taken for the same one
 FINE_BUMP = 5e-3     # on the fine mesh, a speed dearer than its neighbours' mean by more than this is
                      # solved from them again
 
@@ -160,7 +159,6 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
 
 def _coarse_level(options):
     """Whether a library of these optimize options explores on the coarse mesh (its fine mesh is finer)."""
-    from .coarse import COARSE
     return options.get("method", "ipopt") == "ipopt" and int(options.get("intervals", 12)) > COARSE + 2 \
         and options.get("starts") is None
 
@@ -377,14 +375,15 @@ def _explore_lib(knee, todo, open_ended, params, limits, anchors, passes, option
 
 
 @one_blas_thread
-def _reseed(knee, lib, seeds, params, limits, passes, options, fine=False, open_ended=False, coarse=None):
+def _reseed(knee, lib, seeds, params, limits, passes, options, fine=False, open_ended=False):
     """A library improved by seeds (another knee's results on the same mesh): each seeded speed solved
     from its seed, kept where cheaper, and a change carried on by the sweeps and bump starts of
     :func:`library`; ``fine``: the seeds and the library are fine gaits (solved on the asked mesh, a
     seed alone, no default starts if it fails; ``open_ended``: then :func:`_extend`), else as the
-    library's exploration solves. ``coarse``: (this knee's coarse minima, the seeds' knee's): a fine seed
-    is solved from only where the coarse solve from the seed's coarse minimum ends in another minimum
-    than this knee's own (cost apart by more than SAME_MINIMUM; measured: ...)."""
+    library's exploration solves. (Measured and not kept: seeding only the speeds where the coarse solve
+    from the seed's coarse minimum ends in another minimum than this knee's own: 106.6 s against 172 s
+    wall for both knees' whole range, but in the 0.1-0.6 m/s library it skipped RK 0.6 m/s, 161.35
+    against 154.19.)"""
     out = dict(lib)
     vs = list(out)
     if fine:
@@ -392,20 +391,10 @@ def _reseed(knee, lib, seeds, params, limits, passes, options, fine=False, open_
             return _fine_one(knee, v, guess, params, limits, options, guess is None)
     else:
         solve = _solver(knee, params, limits, options, None)
-    probe = _solver(knee, params, limits, options, None) if coarse is not None else None
     moved, origin = set(), {}
     for v in vs:
-        if v not in seeds:
-            continue
-        if probe is not None:
-            own, other = coarse[0].get(v), coarse[1].get(v)
-            if own is not None and other is not None and not isinstance(own, Exception) \
-                    and not isinstance(other, Exception):
-                cp = probe._problem(v)
-                c = cp.solve(cp.start_of(other), "seed", options.get("safety") or 1e-3)
-                if c is None or abs(c.cost - own.cost) <= SAME_MINIMUM * own.cost:
-                    continue                                  # the seed leads where this knee is already
-        _keep(out, v, solve(v, seeds[v]), moved, origin)
+        if v in seeds:
+            _keep(out, v, solve(v, seeds[v]), moved, origin)
     if moved:
         _finish(out, vs, moved, [], passes, solve, False, origin)
     if fine and open_ended:
@@ -462,22 +451,13 @@ def libraries(knees=("CK", "RK"), speeds=None, *, params=None, limits=None, anch
     todo, open_ended = _speed_list(speeds), speeds is None
     coarse = _coarse_level(options)
     stages = [(_explore_lib, lambda k, libs: (k, todo, open_ended, params, limits, anchors, passes, options))]
-    explored = {}
     if coarse:
-        def polish_args(k, libs):
-            explored[k] = libs[k]
-            return k, libs[k], params, limits, options, None, open_ended
-        stages.append((_polish, polish_args))
+        stages.append((_polish, lambda k, libs: (k, libs[k], params, limits, options, None, open_ended)))
     if cross and len(knees) > 1:
         # the other knee's fine gaits (on the coarse mesh the seeds found no more: the fine minima they
-        # lead to are what differs, measured RK 0.6 m/s 154.17 from CK's fine gait against 161.35), where
-        # on the coarse mesh the seed leads to another minimum than this knee's own
-        def cross_args(k, libs):
-            probe = None
-            if coarse and CROSS_PROBE:
-                probe = (explored[k], {v: c for o in knees if o != k for v, c in explored[o].items()})
-            return k, libs[k], others(libs, k), params, limits, passes, options, coarse, open_ended, probe
-        stages.append((_reseed, cross_args))
+        # lead to are what differs, measured RK 0.6 m/s 154.17 from CK's fine gait against 161.35)
+        stages.append((_reseed, lambda k, libs: (k, libs[k], others(libs, k), params, limits, passes, options,
+                                                 coarse, open_ended)))
     bar = None
     if progress:
         from tqdm import tqdm
