@@ -32,8 +32,8 @@ def coarse_intervals(speed):
     minimum led the fine solve to CK 22.41 and RK 46.15, where 6 intervals lead to 13.55 and 31.12 (the
     fine mesh's own cold starts: 13.55 and 46.15); at 0.2-1.5 m/s 4 intervals reached the fine multi-start
     minima and 6 once did not (RK 1.5 m/s: 5592 against 2775)."""
-    d0 = float(np.clip(0.2 + 0.3 * speed, 0.15, 0.6))
-    return 6 if d0 / float(speed) > SLOW_PERIOD else COARSE
+    from .common import default_starts
+    return 6 if default_starts(speed)[0] / float(speed) > SLOW_PERIOD else COARSE
 
 
 @dataclass

@@ -80,3 +80,10 @@ def one_blas_thread(fn):
         with threadpool_limits(limits=1, user_api="blas"):
             return fn(*args, **kwargs)
     return wrapper
+
+
+def default_starts(speed):
+    """optimize's default initial step lengths (m) at a walking speed (m/s): d0 = 0.2 + 0.3 v (clipped to
+    0.15..0.6 m), 0.8 d0 and 1.25 d0."""
+    d0 = float(np.clip(0.2 + 0.3 * float(speed), 0.15, 0.6))
+    return [d0, 0.8 * d0, 1.25 * d0]

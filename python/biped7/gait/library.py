@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .coarse import COARSE
-from .common import GaitInfeasible, one_blas_thread
+from .common import GaitInfeasible, default_starts, one_blas_thread
 from .result import Gait
 from .solve import optimize
 
@@ -147,7 +147,7 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
         from tqdm import tqdm
         bar = tqdm(total=None, desc=f"gait library {knee}", unit="solve")
     try:
-        solve = _solver(knee, params, limits, options, bar)
+        solve = _Solver(knee, params, limits, options, bar)
         out = _explore(todo, open_ended, anchors, passes, seeds, solve)
         if solve.coarse:
             out = _polish(knee, out, params, limits, options, bar, open_ended)
@@ -163,7 +163,7 @@ def _coarse_level(options):
         and options.get("starts") is None
 
 
-class _solver:
+class _Solver:
     """solve(v, guess) of a library's exploration -> a start's result or the GaitInfeasible: on the
     coarse mesh (:mod:`.coarse`: a :class:`Coarse`, continued from ``guess``, a Coarse or a Gait, or
     from the default starts) where the library's mesh is finer, else :func:`optimize` itself."""
@@ -201,8 +201,7 @@ class _solver:
             c = cp.solve(cp.start_of(guess), "guess", safety)
             if c is not None:
                 return c
-        d0 = float(np.clip(0.2 + 0.3 * v, 0.15, 0.6))         # optimize's default starts
-        found = [cp.solve(cp.bezier_start(d), d, safety) for d in (d0, 0.8 * d0, 1.25 * d0)]
+        found = [cp.solve(cp.bezier_start(d), d, safety) for d in default_starts(v)]
         found = [c for c in found if c is not None]
         if not found:
             return GaitInfeasible(f"no {self.knee} gait at {v} m/s: no start converged on the coarse mesh", "coarse",
@@ -371,7 +370,7 @@ def _check_seeds(seeds):
 @one_blas_thread
 def _explore_lib(knee, todo, open_ended, params, limits, anchors, passes, options):
     """A knee's exploration (:func:`_explore`, on the coarse mesh where the options' mesh is finer)."""
-    return _explore(todo, open_ended, anchors, passes, {}, _solver(knee, params, limits, options, None))
+    return _explore(todo, open_ended, anchors, passes, {}, _Solver(knee, params, limits, options, None))
 
 
 @one_blas_thread
@@ -390,7 +389,7 @@ def _reseed(knee, lib, seeds, params, limits, passes, options, fine=False, open_
         def solve(v, guess):
             return _fine_one(knee, v, guess, params, limits, options, guess is None)
     else:
-        solve = _solver(knee, params, limits, options, None)
+        solve = _Solver(knee, params, limits, options, None)
     moved, origin = set(), {}
     for v in vs:
         if v in seeds:

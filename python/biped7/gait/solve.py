@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import core as _core
 from .coarse import COARSE_MAXITER, coarse_intervals
-from .common import DEFAULT_LIMITS, GaitInfeasible, one_blas_thread
+from .common import DEFAULT_LIMITS, GaitInfeasible, default_starts, one_blas_thread
 from .dynamics import consistent_impact
 from .problem import _Evaluator, _Problem, _bounds
 from .result import Gait
@@ -443,8 +443,7 @@ def _optimize_ipopt(knee, speed, params, degree, limits, intervals, nodes, start
     old = _Problem(knee, speed, params, 5, limits, n_grid=3, n_quad=4)
     default = starts is None
     if default:
-        d0 = float(np.clip(0.2 + 0.3 * speed, 0.15, 0.6))
-        starts = [d0, 0.8 * d0, 1.25 * d0]
+        starts = default_starts(speed)
     inits = []
     if guess is not None:
         inits.append(("guess", lambda: _fit(prob, lambda s: guess.reference(s)[0], float(guess.step_length) / speed)))
@@ -702,8 +701,7 @@ def _optimize_bezier(knee, speed, *, params, degree, limits, method, starts, n_g
     """The old optimiser: the Bezier family of the degree, SLSQP (finite differences) or Nelder-Mead."""
     prob = _Problem(knee, speed, params, degree, limits, n_grid, n_quad)
     if starts is None:
-        d0 = float(np.clip(0.2 + 0.3 * speed, 0.15, 0.6))
-        starts = [d0, 0.8 * d0, 1.25 * d0]
+        starts = default_starts(speed)
     s_fine = np.linspace(0.0, 1.0, fine)
     cost_scale = (0.1 * prob.Mg) ** 2
     history, best = [], None
