@@ -67,32 +67,18 @@ class Coarse:
 
     def reference(self, s):
         """(q1..q6 at the phases s (n, 6),): the design, as :meth:`Gait.reference` gives it."""
-        from .transcription import knots, spline_basis
+        from .transcription import knots, periodic_coefficients, spline_basis
         t = knots(self.degree, self.intervals)
         nc = len(t) - self.degree - 1
-        alpha = _alpha(self.z, nc)
+        alpha = (periodic_coefficients(nc)[1] @ np.asarray(self.z[1:])).reshape(6, nc)
         return (spline_basis(t, self.degree, np.atleast_1d(np.asarray(s, float)), (0,))[0] @ alpha.T,)
 
 
-def _alpha(z, nc):
-    """The full coefficients (6, nc) from z (the periodic structure of SplineProblem.alpha_of)."""
-    from .transcription import _SWAP6
-    a = np.zeros((6, nc))
-    mask = np.zeros((6, nc), bool)
-    mask[:, 1:] = True
-    mask[4, nc - 1] = False
-    a[mask] = np.asarray(z[1:])
-    a[:, 0] = a[_SWAP6, nc - 1]
-    a[4, 0] = 0.0
-    return a
-
-
 class CoarseProblem:
-    """The coarse problem of one (knee, speed): :meth:`solve` from a start, :meth:`cold` from the
-    default Bezier starts, :meth:`start_of` a start from another gait (coarse or fine)."""
+    """The coarse problem of one (knee, speed): :meth:`solve` from a start, :meth:`bezier_start` a
+    default (Bezier) start, :meth:`start_of` a start from another gait (coarse or fine)."""
 
     def __init__(self, knee, speed, params=None, limits=None, degree=5, nodes=3, cost="motor"):
-        from .problem import _Problem
         from .transcription import SplineProblem
         self.prob = SplineProblem(knee, speed, params, degree, limits, coarse_intervals(speed), nodes, cost)
         self._old = None
@@ -101,11 +87,11 @@ class CoarseProblem:
     def bezier_start(self, d):
         """z of the old optimiser's Bezier guess of step length d (m)."""
         from .problem import _Problem
+        from .solve import _bezier_guess
         if self._old is None:
             p = self.prob
             self._old = _Problem(self.knee, self.speed, p.params, 5, p.limits, n_grid=3, n_quad=4)
-        zb = self._old.guess(float(d))
-        return self.prob.from_bezier(self._old.alpha_of(zb), zb[0])
+        return self.prob.from_bezier(*_bezier_guess(self._old, float(d)))
 
     def start_of(self, g):
         """z from a :class:`Coarse` or a :class:`Gait` at another speed: its design in phase and its

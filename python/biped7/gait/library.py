@@ -159,6 +159,7 @@ def library(knee, speeds=None, *, params=None, limits=None, anchors=None, passes
 
 def _coarse_level(options):
     """Whether a library of these optimize options explores on the coarse mesh (its fine mesh is finer)."""
+    # (a mesh of 6 intervals or fewer is near the coarse one already: explored on itself)
     return options.get("method", "ipopt") == "ipopt" and int(options.get("intervals", 12)) > COARSE + 2 \
         and options.get("starts") is None
 
@@ -240,8 +241,9 @@ def _polish(knee, coarse, params, limits, options, bar=None, open_ended=False):
     """The fine gait of each speed of an exploration on the coarse mesh: :func:`optimize` from its
     coarse minimum (its default starts if that fails), in increasing speed, each with the slower speed's
     refinement points; a speed without a coarse minimum is solved from the fine gait of the next slower
-    speed, so that its GaitInfeasible names the fine problem's limit. Then each speed dearer than both
-    neighbours (by ``BUMP``) is solved from their fine gaits too, the cheaper kept: the coarse minima's
+    speed alone, so that its GaitInfeasible names the fine problem's limit. Then each speed dearer than
+    the mean of its neighbours (by ``FINE_BUMP``) is solved from their fine gaits too (and cold up to
+    ``COLD_BUMP_MAX``), the cheaper kept: the coarse minima's
     order is not always the fine ones' (CK 0.15 m/s: the cheapest coarse minimum of the exploration led
     to 30.67, the neighbours' fine gaits to 28.67, a cold start to 19.72)."""
     # (measured too: continuing each speed on the fine mesh from the fine gait of the neighbour its coarse

@@ -58,6 +58,25 @@ def cost_weights(cost, knee, params):
     return w
 
 
+def periodic_coefficients(nc):
+    """(mask (6, nc) of the free coefficients, E (6 nc, free)): the full coefficients of q1..q6 (row-major
+    by coordinate) from the free ones, E @ free. q(0) is the relabelled q(1) (the first coefficient of
+    each coordinate is the last of its swapped partner, _SWAP6), q5 starts and ends at 0 (lands flat)."""
+    mask = np.zeros((6, nc), bool)
+    mask[:, 1:] = True
+    mask[4, nc - 1] = False
+    free = -np.ones((6, nc), int)
+    free[mask] = np.arange(mask.sum())
+    free[:, 0] = free[_SWAP6, nc - 1]
+    free[4, 0] = -1
+    E = np.zeros((6 * nc, int(mask.sum())))
+    for c in range(6):
+        for j in range(nc):
+            if free[c, j] >= 0:
+                E[c * nc + j, free[c, j]] = 1.0
+    return mask, E
+
+
 def knots(degree, intervals):
     """Clamped uniform knot vector on [0, 1] of a spline of the degree on that many intervals."""
     k, N = int(degree), int(intervals)
@@ -96,22 +115,8 @@ class SplineProblem(_Problem):
         self.degree = int(degree)
         self.cw = cost_weights(cost, knee, self.params)
         nc = self.nc
-        mask = np.zeros((6, nc), bool)
-        mask[:, 1:] = True
-        mask[4, nc - 1] = False
-        self.mask = mask
-        self.nz = 1 + int(mask.sum())
-        # E: full coefficients (6 * nc, row-major by coordinate) from the free ones
-        free = -np.ones((6, nc), int)
-        free[mask] = np.arange(mask.sum())
-        free[:, 0] = free[_SWAP6, nc - 1]
-        free[4, 0] = -1
-        E = np.zeros((6 * nc, int(mask.sum())))
-        for c in range(6):
-            for j in range(nc):
-                if free[c, j] >= 0:
-                    E[c * nc + j, free[c, j]] = 1.0
-        self.E = E
+        self.mask, self.E = periodic_coefficients(nc)
+        self.nz = 1 + int(self.mask.sum())
         # cost nodes: Gauss-Legendre on every interval
         x, w = np.polynomial.legendre.leggauss(self.nodes)
         N = self.intervals
